@@ -1,0 +1,73 @@
+"""The one place where units are parsed and converted. Inside checkvalve every number is SI.
+
+Units are parsed by pint (any unit it understands: ``mm``, ``MPa``, ``L/min``, ``N*s/m``, ``rpm``,
+``cc``; ``rev`` is added as a revolution). Angles are radians and count as dimensionless, so ``rpm``
+converts to rad/s. The registry is built on first use (it takes about half a second).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+__all__ = ["UnitError", "registry", "parse_unit", "to_si", "from_si", "si_unit", "compatible"]
+
+
+class UnitError(ValueError):
+    """A unit string does not parse, or is not of the expected dimension."""
+
+
+@functools.cache
+def registry():
+    """The shared pint ``UnitRegistry`` (built lazily)."""
+    import pint
+
+    ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+    ureg.define("rev = revolution")
+    return ureg
+
+
+def parse_unit(unit: str):
+    """Parse a unit string; ``""`` and ``"1"`` are dimensionless. Raises :class:`UnitError`."""
+    text = unit.strip() or "1"
+    try:
+        return registry().parse_units(text)
+    except Exception as exc:  # pint raises several unrelated exception types
+        raise UnitError(f"unknown unit {unit!r}") from exc
+
+
+@functools.cache
+def _factor(unit: str) -> tuple[float, str]:
+    """Multiplicative factor to SI base units and the SI unit's dimensionality string."""
+    ureg = registry()
+    q = ureg.Quantity(1.0, parse_unit(unit)).to_base_units()
+    return float(q.magnitude), str(q.dimensionality)
+
+
+def to_si(value, unit: str):
+    """Convert ``value`` (float or array) given in ``unit`` to SI base units."""
+    factor, _ = _factor(unit)
+    if isinstance(value, (int, float)):
+        return float(value) * factor
+    return np.asarray(value, dtype=float) * factor
+
+
+def from_si(value, unit: str):
+    """Convert an SI value to ``unit`` (for display and for writing files in a chosen unit)."""
+    factor, _ = _factor(unit)
+    if isinstance(value, (int, float)):
+        return float(value) / factor
+    return np.asarray(value, dtype=float) / factor
+
+
+def si_unit(unit: str) -> str:
+    """The SI base unit of ``unit`` as pint writes it (``"meter"``, ``"kilogram / second"``)."""
+    ureg = registry()
+    return str(ureg.Quantity(1.0, parse_unit(unit)).to_base_units().units)
+
+
+def compatible(unit: str, reference: str) -> bool:
+    """True when ``unit`` has the dimension of ``reference`` (angles count as dimensionless)."""
+    return _factor(unit)[1] == _factor(reference)[1] and math.isfinite(_factor(unit)[0])
