@@ -1,0 +1,82 @@
+"""Backend-neutral elementary functions for the physics layer.
+
+Every equation in :mod:`checkvalve.physics` is written once and must evaluate on Python floats,
+numpy arrays and CasADi symbols (``SX``/``MX``/``DM``) alike. These wrappers dispatch to
+:mod:`casadi` when any argument is a CasADi object and to :mod:`numpy` otherwise, so that the
+physics modules never branch on the type of their inputs and never use a Python ``if`` on a value.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+__all__ = [
+    "is_symbolic",
+    "sqrt",
+    "exp",
+    "expm1",
+    "log",
+    "sin",
+    "cos",
+    "tanh",
+    "fabs",
+    "fmax",
+    "fmin",
+    "if_else",
+    "smooth_abs",
+    "smooth_step",
+]
+
+_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+
+
+def is_symbolic(*args) -> bool:
+    """True when any argument is a CasADi object (then CasADi operations are used)."""
+    return any(isinstance(a, _CASADI_TYPES) for a in args)
+
+
+def _unary(np_fun, ca_fun):
+    def f(x):
+        return ca_fun(x) if is_symbolic(x) else np_fun(x)
+
+    f.__name__ = np_fun.__name__
+    f.__doc__ = f"Elementwise ``{np_fun.__name__}`` on floats, arrays or CasADi symbols."
+    return f
+
+
+sqrt = _unary(np.sqrt, ca.sqrt)
+exp = _unary(np.exp, ca.exp)
+expm1 = _unary(np.expm1, ca.expm1)
+log = _unary(np.log, ca.log)
+sin = _unary(np.sin, ca.sin)
+cos = _unary(np.cos, ca.cos)
+tanh = _unary(np.tanh, ca.tanh)
+fabs = _unary(np.abs, ca.fabs)
+
+
+def fmax(a, b):
+    """Elementwise maximum."""
+    return ca.fmax(a, b) if is_symbolic(a, b) else np.maximum(a, b)
+
+
+def fmin(a, b):
+    """Elementwise minimum."""
+    return ca.fmin(a, b) if is_symbolic(a, b) else np.minimum(a, b)
+
+
+def if_else(cond, a, b):
+    """``a`` where ``cond`` holds, else ``b`` (both branches are evaluated)."""
+    if is_symbolic(cond, a, b):
+        return ca.if_else(cond, a, b)
+    return np.where(cond, a, b)
+
+
+def smooth_abs(x, width):
+    """``sqrt(x**2 + width**2)``: a smooth ``|x|`` whose error is at most ``width``."""
+    return sqrt(x * x + width * width)
+
+
+def smooth_step(x, width):
+    """A smooth Heaviside step, ``0.5 * (1 + tanh(x / width))``; exact 0/1 for ``|x| >> width``."""
+    return 0.5 * (1.0 + tanh(x / width))

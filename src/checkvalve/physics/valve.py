@@ -1,0 +1,165 @@
+"""Disc check valve: motion, forces and flow, Eqs. (11)-(20) and (22)-(24).
+
+Legend (SI units). The valve coordinate ``x`` is the disc lift, positive away from the seat; ``x < 0``
+is compression of the seat, ``x > x_stop`` compression of the stop.
+
+============  ==========================================================  ========
+symbol        meaning                                                      unit
+============  ==========================================================  ========
+x, v          disc position and velocity                                   m, m/s
+m             disc mass                                                    kg
+dP            pressure drop across the valve in its opening direction      Pa
+              (inlet: P_tank - P_cyl; delivery: P_cyl - P_load)
+A_valve       disc face area, pi/4 d_valve^2                               m^2
+A_port        port area, pi/4 d_port^2                                     m^2
+k_spring      valve spring stiffness                                       N/m
+x_preload     spring preload compression at x = 0                          m
+k_seat,       seat stiffness and damping                                   N/m, N s/m
+c_seat
+k_stop,       stop stiffness and damping                                   N/m, N s/m
+c_stop
+x_stop        maximum opening (position of the stop)                       m
+C_stiction    stiction coefficient of Eq. (17) (negative)                  N m^2 s
+h             minimum oil-film thickness of Eq. (16)                       m
+L             damping length of Eq. (19)                                   m
+Q             valve flow of Eqs. (23)-(24), orifice plus displacement       m^3/s
+============  ==========================================================  ========
+"""
+
+from __future__ import annotations
+
+import math
+
+from checkvalve.physics import backend as bk
+
+__all__ = [
+    "CONTACT_LAWS",
+    "valve_motion",
+    "pressure_force",
+    "spring_force",
+    "contact_force",
+    "stiction_force",
+    "stiction_coefficient",
+    "steady_flow_force",
+    "transient_flow_force",
+    "net_force",
+    "curtain_area",
+    "valve_flow",
+]
+
+#: Contact laws for :func:`contact_force`: ``kelvin_voigt`` is Eq. (15) as printed (spring and
+#: damper in parallel, the damper may pull the disc), ``unilateral`` clips the same force so that
+#: the seat can only push the disc open and the stop can only push it closed.
+CONTACT_LAWS = ("kelvin_voigt", "unilateral")
+
+
+def valve_motion(v, F, m):
+    """Newton's second law for the disc as two first-order equations, Eqs. (11)-(12).
+
+    Returns ``(dx/dt, dv/dt) = (v, F/m)``.
+    """
+    return v, F / m  # Eqs. (11), (12)
+
+
+def pressure_force(dP, A_valve):
+    """Pressure force on the disc, Eq. (13): ``F = dP A_valve`` [N], with ``A_valve = pi/4 d_valve^2``."""
+    return dP * A_valve  # Eq. (13)
+
+
+def spring_force(x, k_spring, x_preload):
+    """Spring force, Eq. (14): ``F = -k_spring (x + x_preload)`` [N]."""
+    return -k_spring * (x + x_preload)  # Eq. (14)
+
+
+def _switch(indicator, width):
+    """Heaviside of ``indicator``: exact for ``width == 0``, else a tanh step of that width [m]."""
+    if width == 0.0:
+        return bk.if_else(indicator > 0, 1.0, 0.0)
+    return bk.smooth_step(indicator, width)
+
+
+def contact_force(x, v, k_seat, c_seat, k_stop, c_stop, x_stop, law="kelvin_voigt", width=0.0):
+    """Seat and stop contact force, Eq. (15) [N].
+
+    ``-k_seat x - c_seat v`` for ``x < 0``, zero in between, ``-k_stop (x - x_stop) - c_stop v`` for
+    ``x > x_stop``. The elastic parts are written ``-k_seat min(x, 0)`` and
+    ``-k_stop max(x - x_stop, 0)``, which are continuous; the damping parts switch on at contact and
+    are the only discontinuity of Eq. (15). ``width`` [m] replaces that switch by a tanh step of the
+    given width (``0`` keeps Eq. 15's hard switch); it is a build-time option, not a parameter.
+
+    ``law = "kelvin_voigt"`` is Eq. (15) as printed: while the disc leaves a soft seat the damper
+    pulls it back. ``law = "unilateral"`` clips the seat force at zero from below and the stop force
+    at zero from above, so contact can only push.
+    """
+    if law not in CONTACT_LAWS:
+        raise ValueError(f"contact law {law!r} is not one of {', '.join(CONTACT_LAWS)}")
+    seat = -k_seat * bk.fmin(x, 0.0) - c_seat * v * _switch(-x, width)  # Eq. (15), x < 0
+    stop = -k_stop * bk.fmax(x - x_stop, 0.0) - c_stop * v * _switch(x - x_stop, width)  # x > x_stop
+    if law == "unilateral":
+        seat = bk.fmax(seat, 0.0)
+        stop = bk.fmin(stop, 0.0)
+    return seat + stop
+
+
+def stiction_coefficient(mu, d_port, d_valve):
+    """Stiction coefficient of a flat disc on a flat annular seat, Eq. (17) [N m^2 s].
+
+    ``C = 3 pi mu / 32 (d_port^4 - d_valve^4) [1 - (d_valve^2 - d_port^2) /
+    ((d_valve^2 + d_port^2)(ln d_valve - ln d_port))]``; negative, so the force opposes the motion
+    (Table 1: -3.16e-11 N m^2 s).
+    """
+    dv2, dp2 = d_valve * d_valve, d_port * d_port
+    bracket = 1.0 - (dv2 - dp2) / ((dv2 + dp2) * (bk.log(d_valve) - bk.log(d_port)))
+    return 3.0 * math.pi * mu / 32.0 * (dp2 * dp2 - dv2 * dv2) * bracket  # Eq. (17)
+
+
+def stiction_force(x, v, C_stiction, h):
+    """Squeeze-film (stiction) force, Eq. (16): ``F = C v / (x + h)^3`` [N].
+
+    The film thickness is ``max(x, 0) + h``: while the disc presses into the seat (``x < 0``, up to
+    0.3 mm for the soft delivery seat) the film is at its minimum ``h``, which keeps Eq. (16) finite.
+    """
+    gap = bk.fmax(x, 0.0) + h
+    return C_stiction * v / (gap * gap * gap)  # Eq. (16)
+
+
+def steady_flow_force(Q, rho, A_port):
+    """Steady flow force, Eq. (18): ``F = rho Q^2 / A_port`` [N].
+
+    Written ``rho Q |Q| / A_port``: the same as Eq. (18) for forward flow, and reversed (closing)
+    for backflow, where the momentum flux through the port reverses.
+    """
+    return rho * Q * bk.fabs(Q) / A_port  # Eq. (18)
+
+
+def transient_flow_force(dQdt, rho, L):
+    """Transient flow force, Eq. (19): ``F = -rho L dQ/dt`` [N], ``L`` the damping length."""
+    return -rho * L * dQdt  # Eq. (19)
+
+
+def net_force(F_pressure, F_spring, F_contact, F_stiction, F_steady, F_transient):
+    """Net force on the disc, Eq. (20) with the steady flow force of Eq. (18) added.
+
+    Eq. (20) as printed omits ``F_steady`` although Eq. (18) defines it; the terms that are switched
+    off in the model are passed as zero.
+    """
+    return F_pressure + F_spring + F_contact + F_stiction + F_steady + F_transient  # Eq. (20)
+
+
+def curtain_area(x, d_port):
+    """Valve orifice area, Eq. (22) corrected to the curtain area ``A_o = pi d_port max(x, 0)`` [m^2].
+
+    Eq. (22) prints ``pi d_port^2 x``, which is a volume; the curtain (cylinder side) area is what
+    gives Eq. (26)'s perimeter ``2 pi d_port`` the hydraulic diameter ``2 x``.
+    """
+    return math.pi * d_port * bk.fmax(x, 0.0)  # Eq. (22), corrected
+
+
+def valve_flow(Q_orifice, v, A_valve):
+    """Valve flow, Eqs. (23)-(24): orifice flow plus the displacement of the disc, ``Q_o + A_valve v``.
+
+    For the inlet valve the flow into the cylinder is positive, for the delivery valve the flow out
+    of it; ``Q_orifice`` comes from :func:`checkvalve.physics.orifice.wu_orifice_flow` with the
+    curtain area and the pressure drop in the valve's opening direction.
+    """
+    return Q_orifice + A_valve * v  # Eqs. (23), (24)
