@@ -1,0 +1,133 @@
+"""The disc valve assembled from :mod:`checkvalve.physics`: orifice flow, forces and acceleration.
+
+Used by the pump model and by the valve-only model, so that both integrate the same equations.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from checkvalve.model.layout import ParameterView
+from checkvalve.parameters.schema import ModelOptions
+from checkvalve.physics import orifice, valve
+from checkvalve.physics.kinematics import circle_area
+
+__all__ = ["VALVES", "FORCE_TERMS", "orifice_flow", "disc_dynamics", "valve_only_model"]
+
+VALVES = ("inlet", "delivery")
+#: The force terms of Eq. (20) (with the steady flow force), as reported in the force budget.
+FORCE_TERMS = ("pressure", "spring", "contact", "stiction", "steady_flow", "transient_flow")
+
+
+def orifice_flow(x, dP, par: ParameterView, options: ModelOptions):
+    """Orifice flow through the valve curtain, Eqs. (21), (22 corrected), (26), (27) [m^3/s]."""
+    A_o = valve.curtain_area(x, par["valve.d_port"])  # Eq. (22), corrected
+    return orifice.wu_orifice_flow(
+        A_o,
+        dP,
+        par["fluid.rho"],
+        par["fluid.mu"],
+        par["valve.d_port"],
+        par["discharge.Cd_inf"],
+        par["discharge.wu_A"],
+        par["discharge.wu_B"],
+        par["discharge.wu_C"],
+        options.dp_width,
+    )
+
+
+def disc_dynamics(x, v, dP, Q_o, dQo_dt, par: ParameterView, which: str, options: ModelOptions) -> dict:
+    """Forces on one disc and its acceleration, Eqs. (11)-(20) and (23)-(24).
+
+    Parameters
+    ----------
+    x, v : disc position [m] and velocity [m/s].
+    dP : pressure drop in the valve's opening direction [Pa].
+    Q_o : orifice flow [m^3/s] (:func:`orifice_flow`).
+    dQo_dt : its time derivative along the trajectory [m^3/s^2] (for Eq. 19).
+    which : ``"inlet"`` or ``"delivery"``.
+
+    Returns
+    -------
+    dict with ``Q`` (valve flow, Eqs. 23-24), ``F_<term>`` for every term of :data:`FORCE_TERMS`
+    (each computed whether or not it is switched on, for the force budget), ``F`` (the net force
+    that acts) and ``accel`` (dv/dt).
+
+    Notes
+    -----
+    With the transient flow force on, ``-rho L dQ/dt`` with ``dQ/dt = dQ_o/dt + A_valve dv/dt`` is
+    partly an added mass ``rho L A_valve``: ``dv/dt = (F_rest - rho L dQ_o/dt) / (m + rho L A_valve)``.
+    """
+    rho = par["fluid.rho"]
+    m = par["valve.mass"]
+    A_valve = circle_area(par["valve.d_valve"])
+    L = par["valve.damping_length"]
+    Q = valve.valve_flow(Q_o, v, A_valve)  # Eqs. (23), (24)
+    F = {
+        "pressure": valve.pressure_force(dP, A_valve),  # Eq. (13)
+        "spring": valve.spring_force(x, par["valve.k_spring"], par["valve.x_preload"]),  # Eq. (14)
+        "contact": valve.contact_force(  # Eq. (15)
+            x,
+            v,
+            par.valve(which, "k_seat"),
+            par.valve(which, "c_seat"),
+            par.valve(which, "k_stop"),
+            par.valve(which, "c_stop"),
+            par.valve(which, "x_stop"),
+            options.contact_law,
+            options.contact_width,
+        ),
+        "stiction": valve.stiction_force(  # Eqs. (16), (17)
+            x,
+            v,
+            valve.stiction_coefficient(par["fluid.mu"], par["valve.d_port"], par["valve.d_valve"]),
+            par["valve.film_thickness"],
+        ),
+        "steady_flow": valve.steady_flow_force(Q, rho, circle_area(par["valve.d_port"])),  # Eq. (18)
+    }
+    acting = F["pressure"] + F["spring"] + F["contact"]
+    if options.stiction:
+        acting = acting + F["stiction"]
+    if options.steady_flow_force:
+        acting = acting + F["steady_flow"]
+    if options.transient_flow_force:
+        added_mass = rho * L * A_valve
+        _, accel = valve.valve_motion(v, acting - rho * L * dQo_dt, m + added_mass)  # Eqs. (12), (19)
+    else:
+        _, accel = valve.valve_motion(v, acting, m)  # Eq. (12)
+    F["transient_flow"] = valve.transient_flow_force(dQo_dt + A_valve * accel, rho, L)  # Eq. (19)
+    on = {
+        "pressure": True,
+        "spring": True,
+        "contact": True,
+        "stiction": options.stiction,
+        "steady_flow": options.steady_flow_force,
+        "transient_flow": options.transient_flow_force,
+    }
+    net = valve.net_force(*(F[t] if on[t] else 0.0 for t in FORCE_TERMS))  # Eq. (20)
+    out = {f"F_{t}": F[t] for t in FORCE_TERMS}
+    out.update(Q=Q, F=net, accel=accel)
+    return out
+
+
+def valve_only_model(names: tuple[str, ...], options: ModelOptions, which: str) -> ca.Function:
+    """The valve-only ODE driven by a given pressure drop: ``valve_ode(z, u, p) -> zdot``.
+
+    ``z = [x, v]`` of the chosen valve, ``u = [dP, dP_rate]`` (the pressure drop in the valve's
+    opening direction [Pa] and its time derivative [Pa/s], which only the transient flow force
+    uses), ``p`` the parameter vector of :func:`checkvalve.model.layout.parameter_names`.
+    Outputs: ``zdot``, ``Q`` (valve flow) and ``F`` (net force).
+    """
+    if which not in VALVES:
+        raise ValueError(f"valve must be one of {VALVES}, not {which!r}")
+    z = ca.SX.sym("z", 2)
+    u = ca.SX.sym("u", 2)
+    p = ca.SX.sym("p", len(names))
+    par = ParameterView(p, names)
+    x, v = z[0], z[1]
+    dP, dP_rate = u[0], u[1]
+    Q_o = orifice_flow(x, dP, par, options)
+    dQo_dt = ca.jacobian(Q_o, x) * v + ca.jacobian(Q_o, dP) * dP_rate
+    d = disc_dynamics(x, v, dP, Q_o, dQo_dt, par, which, options)
+    zdot = ca.vertcat(v, d["accel"])  # Eqs. (11)-(12)
+    return ca.Function(f"valve_ode_{which}", [z, u, p], [zdot, d["Q"], d["F"]], ["z", "u", "p"], ["zdot", "Q", "F"])
