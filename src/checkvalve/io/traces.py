@@ -1,0 +1,210 @@
+"""Trace files (HDF5): one format for simulated and measured pump data.
+
+Root datasets, 1-D and of equal length, each with a ``units`` attribute (any unit that parses;
+converted to SI on load):
+
+=====================  =======  ==========================================================
+dataset                SI unit  meaning
+=====================  =======  ==========================================================
+time                   s        sample time, strictly increasing (0 at top dead centre in
+                                simulated files)
+piston_position        m        piston travel from top dead centre (what the LVDT measures)
+cylinder_pressure      Pa       absolute
+load_pressure          Pa       absolute
+tank_pressure          Pa       absolute
+inlet_position         m        disc lift of the inlet valve (negative: seat compressed)
+delivery_position      m        disc lift of the delivery valve
+crank_angle            rad      optional; from top dead centre, wrapped to [0, 2 pi)
+inlet_lts_voltage      V        optional; raw LTS output (a valve needs a position or this)
+delivery_lts_voltage   V        optional
+inlet_flow             m^3/s    optional (simulated files): valve flow, Eq. (23)
+delivery_flow          m^3/s    optional (simulated files): valve flow, Eq. (24)
+=====================  =======  ==========================================================
+
+Root attributes: ``pump_speed_rpm`` (float), ``source`` (``"simulated"`` or ``"measured"``) and, in
+simulated files only, ``parameters`` (the parameter set as TOML text). Other root attributes (e.g.
+``condition``, ``generator``) are kept as they are. Readers must not require ``parameters``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from checkvalve import units
+from checkvalve.errors import DatasetError
+
+__all__ = ["Traces", "REQUIRED_CHANNELS", "OPTIONAL_CHANNELS", "read_traces", "write_traces"]
+
+REQUIRED_CHANNELS = {
+    "time": "s",
+    "piston_position": "m",
+    "cylinder_pressure": "Pa",
+    "load_pressure": "Pa",
+    "tank_pressure": "Pa",
+}
+#: each valve needs its position or its LTS voltage
+VALVE_CHANNELS = {
+    "inlet": ("inlet_position", "inlet_lts_voltage"),
+    "delivery": ("delivery_position", "delivery_lts_voltage"),
+}
+OPTIONAL_CHANNELS = {
+    "inlet_position": "m",
+    "delivery_position": "m",
+    "crank_angle": "rad",
+    "inlet_lts_voltage": "V",
+    "delivery_lts_voltage": "V",
+    "inlet_flow": "m^3/s",
+    "delivery_flow": "m^3/s",
+}
+SOURCES = ("simulated", "measured")
+MIN_SAMPLES = 10
+
+
+@dataclass(frozen=True)
+class Traces:
+    """Time series of one run, SI. ``channels`` holds ``time`` and every other dataset by name."""
+
+    channels: dict[str, np.ndarray]
+    pump_speed_rpm: float
+    source: str
+    parameters: str | None = None
+    attributes: dict[str, str | float] = field(default_factory=dict)
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.channels["time"]
+
+    def __len__(self) -> int:
+        return int(self.time.size)
+
+
+def write_traces(path: str | Path, traces: Traces, overwrite: bool = False) -> Path:
+    """Write ``traces`` to ``path`` atomically (a temporary file renamed into place).
+
+    Raises :class:`DatasetError` if the file exists and ``overwrite`` is false, or if the traces are
+    not valid (the same checks as :func:`read_traces`).
+    """
+    import h5py
+
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise DatasetError(f"{path}: file exists (use --force to overwrite)")
+    _validate(traces.channels, traces, str(path))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".h5.part", dir=path.parent)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            for name, data in traces.channels.items():
+                ds = f.create_dataset(name, data=np.asarray(data, dtype=float), compression="gzip", shuffle=True)
+                ds.attrs["units"] = _unit_of(name)
+            f.attrs["pump_speed_rpm"] = float(traces.pump_speed_rpm)
+            f.attrs["source"] = traces.source
+            if traces.parameters is not None:
+                f.attrs["parameters"] = traces.parameters
+            for key, value in traces.attributes.items():
+                f.attrs[key] = value
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return path
+
+
+def _unit_of(name: str) -> str:
+    return REQUIRED_CHANNELS.get(name) or OPTIONAL_CHANNELS.get(name, "1")
+
+
+def read_traces(path: str | Path) -> Traces:
+    """Read and check a trace file; every problem is a one-line :class:`DatasetError` naming the file.
+
+    Checks: the file opens as HDF5; required datasets present; each dataset 1-D, of the common
+    length, with a ``units`` attribute of the right dimension; values finite; time strictly
+    increasing; at least 10 samples; ``source`` and ``pump_speed_rpm`` valid.
+    """
+    import h5py
+
+    path = Path(path)
+    where = str(path)
+    if not path.exists():
+        raise DatasetError(f"{where}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise DatasetError(f"{where}: not an HDF5 file") from None
+    with f:
+        missing = [n for n in REQUIRED_CHANNELS if n not in f]
+        if missing:
+            raise DatasetError(
+                f"{where}: missing dataset(s) {', '.join(missing)} (a trace file needs "
+                f"{', '.join(REQUIRED_CHANNELS)} and a position or LTS voltage per valve)"
+            )
+        channels: dict[str, np.ndarray] = {}
+        for name in f:
+            obj = f[name]
+            if not isinstance(obj, h5py.Dataset) or (name not in REQUIRED_CHANNELS and name not in OPTIONAL_CHANNELS):
+                continue
+            if "units" not in obj.attrs:
+                raise DatasetError(
+                    f"{where}: dataset {name!r} has no 'units' attribute (expected e.g. {_unit_of(name)!r})"
+                )
+            unit = obj.attrs["units"]
+            unit = unit.decode() if isinstance(unit, bytes) else str(unit)
+            data = np.asarray(obj[()], dtype=float)
+            try:
+                ok = units.compatible(unit, _unit_of(name))
+            except units.UnitError:
+                raise DatasetError(f"{where}: dataset {name!r} has unknown unit {unit!r}") from None
+            if not ok:
+                raise DatasetError(
+                    f"{where}: dataset {name!r} is in {unit!r}, which is not convertible to {_unit_of(name)!r}"
+                )
+            channels[name] = units.to_si(data, unit)
+        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+    source = str(attrs.pop("source", ""))
+    speed = attrs.pop("pump_speed_rpm", None)
+    parameters = attrs.pop("parameters", None)
+    traces = Traces(
+        channels=channels,
+        pump_speed_rpm=float(speed) if speed is not None else float("nan"),
+        source=source,
+        parameters=str(parameters) if parameters is not None else None,
+        attributes={k: (v.item() if isinstance(v, np.generic) else v) for k, v in attrs.items()},
+    )
+    _validate(channels, traces, where)
+    return traces
+
+
+def _validate(channels: dict[str, np.ndarray], traces: Traces, where: str) -> None:
+    for name in REQUIRED_CHANNELS:
+        if name not in channels:
+            raise DatasetError(f"{where}: missing dataset {name!r}")
+    for valve, options in VALVE_CHANNELS.items():
+        if not any(o in channels for o in options):
+            raise DatasetError(f"{where}: the {valve} valve needs dataset {options[0]!r} or {options[1]!r}")
+    n = channels["time"].size
+    for name, data in channels.items():
+        if data.ndim != 1:
+            raise DatasetError(f"{where}: dataset {name!r} must be 1-D, it has shape {data.shape}")
+        if data.size != n:
+            raise DatasetError(f"{where}: dataset {name!r} has {data.size} samples, 'time' has {n}")
+        bad = np.nonzero(~np.isfinite(data))[0]
+        if bad.size:
+            raise DatasetError(f"{where}: dataset {name!r} has a non-finite value at sample {int(bad[0])}")
+    if n < MIN_SAMPLES:
+        raise DatasetError(f"{where}: {n} samples, at least {MIN_SAMPLES} are needed")
+    steps = np.diff(channels["time"])
+    if np.any(steps <= 0):
+        k = int(np.nonzero(steps <= 0)[0][0])
+        raise DatasetError(f"{where}: dataset 'time' is not strictly increasing at sample {k + 1}")
+    if traces.source not in SOURCES:
+        raise DatasetError(
+            f"{where}: root attribute 'source' is {traces.source!r}, expected one of {', '.join(SOURCES)}"
+        )
+    if not (np.isfinite(traces.pump_speed_rpm) and traces.pump_speed_rpm > 0):
+        raise DatasetError(f"{where}: root attribute 'pump_speed_rpm' must be a positive number")

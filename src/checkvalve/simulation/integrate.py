@@ -1,0 +1,222 @@
+"""Stiff integration of the pump model over revolutions with CVODES (BDF, exact Jacobians from CasADi).
+
+The integrators work in the revolution fraction ``tau`` (``t = tau T``, ``T = 2 pi / omega``) on
+states scaled by :data:`~checkvalve.model.STATE_SCALE`, with ``tau`` itself as a seventh state so
+that the same integrator can start anywhere within a revolution (used to find where a failed run
+broke down). One revolution runs from top dead centre (``tau = 0``) to the next (``tau = 1``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from checkvalve.errors import SolverError
+from checkvalve.model import STATE_NAMES, STATE_SCALE, STATE_UNITS, PumpModel
+from checkvalve.simulation.settings import SolverSettings
+
+__all__ = ["RevolutionIntegrator", "Revolution"]
+
+log = logging.getLogger(__name__)
+
+_FAILURE_SEGMENTS = 720  # half-degree steps when locating a failure
+
+
+@dataclass(frozen=True)
+class Revolution:
+    """One revolution on an output grid: ``tau`` (N+1), states ``z`` (N+1, 6) SI, cumulative quadratures."""
+
+    tau: np.ndarray
+    z: np.ndarray
+    q: np.ndarray
+
+
+class RevolutionIntegrator:
+    """CVODES integrators of one revolution for a :class:`~checkvalve.model.PumpModel`.
+
+    Build once per model and settings (a few tenths of a second); calls are then fast.
+    ``dae`` is the scaled system the integrators solve (keys ``x``, ``p``, ``ode``, ``quad``: states
+    ``z / STATE_SCALE`` and ``tau``, derivatives with respect to ``tau``) and ``vo_index`` the position
+    of ``condition.vo_area`` in the parameter vector.
+    """
+
+    def __init__(self, model: PumpModel, settings: SolverSettings):
+        self.model = model
+        self.settings = settings
+        self.vo_index = model.parameter_names.index("condition.vo_area")
+        self._speed_index = model.parameter_names.index("condition.speed")
+        xs = ca.SX.sym("xs", 7)
+        p = model.symbols["p"]
+        scale = ca.DM(STATE_SCALE)
+        T = 2.0 * math.pi / p[self._speed_index]
+        z = scale * xs[:6]
+        t = xs[6] * T
+        zdot = model.ode(z, t, p)
+        self.dae = {
+            "x": xs,
+            "p": p,
+            "ode": ca.vertcat(T * zdot / scale, 1.0),
+            "quad": T * model.quadrature(z, t, p),
+        }
+        self._opts = {
+            "reltol": settings.reltol,
+            "abstol": settings.abstol,
+            "max_num_steps": settings.max_num_steps,
+            "disable_internal_warnings": True,
+            "quad_err_con": True,
+        }
+        self._step = ca.integrator("revolution", "cvodes", self.dae, 0.0, 1.0, self._opts)
+        self._sensitivity_opts = dict(
+            self._opts, reltol=settings.sensitivity_reltol, abstol=settings.sensitivity_reltol * 1e-2
+        )
+        self._sensitivity: dict[tuple[int, ...], ca.Function] = {}
+        self._grids: dict[int, ca.Function] = {}
+
+    # ------------------------------------------------------------------------------------------
+    def _sensitivity_function(self, states: tuple[int, ...], with_vo: bool) -> ca.Function:
+        """``f(x0_scaled, p) -> (xf_scaled, q, J)`` with ``J = d[xf_scaled; q] / d[seeds]``.
+
+        The seeds are the scaled initial states in ``states`` and, with ``with_vo``, ``ln (Cd A)_vo``:
+        a few forward directions, each an exact CasADi forward sensitivity of the CVODES solution.
+        """
+        n = len(self.model.parameter_names)
+        x0 = ca.MX.sym("x0", 6)
+        p = ca.MX.sym("p", n)
+        seed = ca.MX.sym("seed", len(states) + int(with_vo))
+        e = np.zeros((6, len(states) + int(with_vo)))
+        for j, i in enumerate(states):
+            e[i, j] = 1.0
+        x_eff = x0 + ca.DM(e) @ seed
+        i = self.vo_index
+        vo = p[i] * ca.exp(seed[-1]) if with_vo else p[i]
+        p_eff = ca.vertcat(p[:i], vo, p[i + 1 :])
+        step = ca.integrator("revolution_sens", "cvodes", self.dae, 0.0, 1.0, self._sensitivity_opts)
+        res = step(x0=ca.vertcat(x_eff, 0.0), p=p_eff)
+        out = ca.vertcat(res["xf"][:6], res["qf"])
+        return ca.Function("revolution_sensitivity", [x0, p, seed], [ca.jacobian(out, seed)])
+
+    def _grid(self, n_points: int) -> ca.Function:
+        if n_points not in self._grids:
+            tout = list(np.linspace(0.0, 1.0, n_points + 1)[1:])
+            self._grids[n_points] = ca.integrator("revolution_grid", "cvodes", self.dae, 0.0, tout, self._opts)
+        return self._grids[n_points]
+
+    # ------------------------------------------------------------------------------------------
+    def sensitivity(self, z0: np.ndarray, p: np.ndarray, states: tuple[int, ...], with_vo: bool) -> np.ndarray:
+        """Sensitivities of one revolution from ``z0`` (SI) along a few directions.
+
+        Returns the Jacobian of ``[zf / STATE_SCALE; q]`` (6 + 6 rows, ``q`` the quadratures in SI)
+        with respect to ``[z0[states] / STATE_SCALE; ln (Cd A)_vo]``. Computed with the looser
+        ``sensitivity_reltol``: the periodic Newton iteration needs a good Jacobian, not a perfect one.
+        """
+        key = (*states, int(with_vo))
+        if key not in self._sensitivity:
+            self._sensitivity[key] = self._sensitivity_function(states, with_vo)
+        f = self._sensitivity[key]
+        try:
+            jac = f(z0 / STATE_SCALE, p, np.zeros(len(states) + int(with_vo)))
+        except RuntimeError:
+            raise self._locate_failure(z0, p) from None
+        return np.asarray(jac)
+
+    def end_state(self, z0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One revolution from ``z0`` without sensitivities: ``(zf, q)`` in SI."""
+        try:
+            res = self._step(x0=np.append(z0 / STATE_SCALE, 0.0), p=p)
+        except RuntimeError:
+            raise self._locate_failure(z0, p) from None
+        return np.asarray(res["xf"]).ravel()[:6] * STATE_SCALE, np.asarray(res["qf"]).ravel()
+
+    def revolution(self, z0: np.ndarray, p: np.ndarray, n_points: int | None = None) -> Revolution:
+        """One revolution from ``z0`` on a grid of ``n_points`` intervals (default: the settings')."""
+        n = n_points or self.settings.points_per_revolution
+        try:
+            res = self._grid(n)(x0=np.append(z0 / STATE_SCALE, 0.0), p=p)
+        except RuntimeError:
+            raise self._locate_failure(z0, p) from None
+        xs = np.asarray(res["xf"])[:6, :].T * STATE_SCALE
+        q = np.asarray(res["qf"]).T
+        z = np.vstack([z0, xs])
+        q = np.vstack([np.zeros(q.shape[1]), q])
+        return Revolution(tau=np.linspace(0.0, 1.0, n + 1), z=z, q=q)
+
+    def sample(self, z0: np.ndarray, p: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """States (SI, shape (len(tau), 6)) at revolution fractions ``tau`` (increasing, may exceed 1).
+
+        ``tau[0]`` may be 0 (the start state is returned there). Used to write traces at a fixed
+        sample rate over several revolutions.
+        """
+        tau = np.asarray(tau, dtype=float)
+        tout = tau[tau > 0]
+        if tout.size:
+            F = ca.integrator("samples", "cvodes", self.dae, 0.0, list(tout), self._opts)
+            try:
+                xs = np.asarray(F(x0=np.append(z0 / STATE_SCALE, 0.0), p=p)["xf"])[:6, :].T * STATE_SCALE
+            except RuntimeError:
+                raise self._locate_failure(z0, p, float(tout[-1])) from None
+        else:
+            xs = np.zeros((0, 6))
+        head = np.tile(z0, (tau.size - tout.size, 1))
+        return np.vstack([head, xs])
+
+    def transient(
+        self,
+        z0: np.ndarray,
+        p: np.ndarray,
+        revolutions: int,
+        n_points: int | None = None,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> list[Revolution]:
+        """``revolutions`` consecutive revolutions from ``z0``; ``progress(done, total)`` after each."""
+        out = []
+        z = np.asarray(z0, dtype=float)
+        for k in range(revolutions):
+            rev = self.revolution(z, p, n_points)
+            out.append(rev)
+            z = rev.z[-1]
+            if progress is not None:
+                progress(k + 1, revolutions)
+        return out
+
+    # ------------------------------------------------------------------------------------------
+    def _locate_failure(self, z0: np.ndarray, p: np.ndarray, span: float = 1.0) -> SolverError:
+        """Re-run ``span`` revolutions in half-degree segments to name the crank angle where it fails.
+
+        A segment either fails outright or, added up, the segments exhaust the step budget that the
+        whole revolution had (``max_num_steps``): either way the angle reached is reported.
+        """
+        seg = ca.integrator("segment", "cvodes", self.dae, 0.0, 1.0 / _FAILURE_SEGMENTS, self._opts)
+        x = np.append(z0 / STATE_SCALE, 0.0)
+        steps = 0
+        limit = f"used up its step limit (solver.max_num_steps = {self.settings.max_num_steps})"
+        reason = "could not continue"
+        for _ in range(math.ceil(span * _FAILURE_SEGMENTS)):
+            try:
+                x_next = np.asarray(seg(x0=x, p=p)["xf"]).ravel()
+            except RuntimeError as exc:
+                flag = re.search(r"CV_[A-Z_]+", str(exc))
+                reason = (
+                    limit
+                    if flag and flag.group() == "CV_TOO_MUCH_WORK"
+                    else (f"failed ({flag.group()})" if flag else "failed")
+                )
+                break
+            steps += int(seg.stats()["nsteps"])
+            if steps > self.settings.max_num_steps:
+                reason = limit
+                break
+            x = x_next
+        revolution, fraction = divmod(x[6], 1.0)
+        where = f"crank angle {360.0 * fraction:.1f} deg after top dead centre"
+        if span > 1.0:
+            where += f" of revolution {int(revolution) + 1}"
+        state = ", ".join(
+            f"{n} = {v:.6g} {u}" for n, v, u in zip(STATE_NAMES, x[:6] * STATE_SCALE, STATE_UNITS, strict=True)
+        )
+        return SolverError(f"the integrator (CVODES) {reason} at {where}, state {state}")
