@@ -1,0 +1,203 @@
+"""The ``calibrate`` command line. Argument parsing only: each subcommand calls the library.
+
+Exit codes: 0 success, 2 bad input (unknown condition or key, bad value, bad file), 1 solver failure
+or a periodic solution that did not converge. Errors are one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+
+from checkvalve import __version__
+from checkvalve.errors import CheckvalveError, ParameterError
+
+__all__ = ["main"]
+
+log = logging.getLogger("checkvalve")
+
+_MAX_REVOLUTIONS = 10_000
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit code 2, like the library's input errors."""
+
+    def error(self, message):  # pragma: no cover - exercised through main()
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="calibrate", description="Identify, calibrate and simulate a piston pump and its disc check valves."
+    )
+    parser.add_argument("--version", action="version", version=f"checkvalve {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def parameter_options(p):
+        p.add_argument(
+            "--params",
+            action="append",
+            default=[],
+            metavar="OVERLAY.toml",
+            help="parameter overlay (repeatable, applied in order)",
+        )
+        p.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="KEY=VALUE",
+            help="replace one value: a parameter (valve.delivery.k_seat=2e6, SI unless a unit is given: "
+            "'valve.delivery.x_stop=1.0 mm'), a condition field (condition.speed=600 rpm) or a solver "
+            "setting (solver.reltol=1e-9)",
+        )
+
+    sim = sub.add_parser(
+        "simulate", help="the pump at cyclic steady state: delivery, valve timing, backflow, force budget"
+    )
+    sim.add_argument(
+        "--condition",
+        action="append",
+        metavar="NAME",
+        help="operating condition (repeatable, or 'all'; default baseline); see 'calibrate conditions'",
+    )
+    parameter_options(sim)
+    sim.add_argument("--revolutions", type=int, default=1, metavar="N", help="revolutions written to --out (default 1)")
+    sim.add_argument(
+        "--from-rest",
+        action="store_true",
+        help="write a start-up transient from rest to --out instead of the periodic state",
+    )
+    sim.add_argument("--out", metavar="TRACES.h5", help="write traces (HDF5, 10 kHz) of the condition")
+    sim.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    sim.add_argument(
+        "--json", action="store_true", help="print the metrics as JSON (one object; keyed by condition if several)"
+    )
+
+    par = sub.add_parser("params", help="print the resolved parameter set (Table 1 plus overlays) as TOML")
+    parameter_options(par)
+
+    sub.add_parser("conditions", help="list the operating conditions")
+    return parser
+
+
+def _split_sets(sets: Sequence[str]) -> tuple[list[str], list[str], dict[str, str]]:
+    """Route ``--set`` assignments to the parameter set, the condition or the solver settings."""
+    params, condition, solver = [], [], {}
+    for text in sets:
+        key = text.partition("=")[0].strip()
+        if key.startswith("condition."):
+            condition.append(text)
+        elif key.startswith("solver."):
+            if "=" not in text:
+                raise ParameterError(f"--set {text!r}: expected KEY=VALUE")
+            solver[key.removeprefix("solver.")] = text.partition("=")[2].strip()
+        else:
+            params.append(text)
+    return params, condition, solver
+
+
+def _cmd_simulate(args) -> int:
+    from checkvalve.io.traces import write_traces
+    from checkvalve.parameters import condition_names, load_condition, load_parameters
+    from checkvalve.simulation import PumpSimulator, SolverSettings, apply_solver_settings, rest_state
+
+    names = args.condition or ["baseline"]
+    if "all" in names:
+        names = condition_names()
+    if args.out and len(names) != 1:
+        raise ParameterError("--out writes one condition's traces: give a single --condition")
+    if not 1 <= args.revolutions <= _MAX_REVOLUTIONS:
+        raise ParameterError(f"--revolutions must be between 1 and {_MAX_REVOLUTIONS}, not {args.revolutions}")
+    param_sets, condition_sets, solver_sets = _split_sets(args.set)
+    pset = load_parameters(overlays=args.params, sets=param_sets)
+    settings = apply_solver_settings(SolverSettings(), solver_sets)
+    conditions = [load_condition(n, condition_sets) for n in names]  # all checked before any work
+
+    sim = PumpSimulator(pset, settings)
+    results = []
+    for cond in conditions:
+        log.info("solving the cyclic steady state of %s", cond.name)
+        results.append(sim.steady_state(cond, progress=lambda k, r: log.info("  revolution %d: residual %.2e", k, r)))
+    converged = all(r.periodic.converged for r in results)
+    if args.json:
+        payload = (
+            results[0].to_dict()
+            if len(results) == 1
+            else {"conditions": {r.condition.name: r.to_dict() for r in results}}
+        )
+        print(json.dumps(payload, indent=2))
+    else:
+        print("\n\n".join(r.summary() for r in results))
+    if not converged:
+        print("calibrate: error: the cyclic steady state did not converge (see the warning above)", file=sys.stderr)
+        return 1
+    if args.out:
+        res = results[0]
+        if args.from_rest:
+            z0 = rest_state(pset)
+            log.info("integrating %d revolutions from rest", args.revolutions)
+        else:
+            z0 = res.periodic.z0
+        traces = sim.traces(res.condition, z0, args.revolutions, vo_area=res.periodic.vo_area)
+        path = write_traces(args.out, traces, overwrite=args.force)
+        print(
+            f"wrote {path} ({len(traces)} samples, {args.revolutions} revolution(s), "
+            f"{'from rest' if args.from_rest else 'periodic'})",
+            file=sys.stderr,
+        )
+    return 0
+
+
+def _cmd_params(args) -> int:
+    from checkvalve.parameters import load_parameters, to_toml
+
+    param_sets, condition_sets, solver_sets = _split_sets(args.set)
+    if condition_sets or solver_sets:
+        raise ParameterError("calibrate params takes parameter keys only (no condition.* or solver.*)")
+    print(to_toml(load_parameters(overlays=args.params, sets=param_sets)), end="")
+    return 0
+
+
+def _cmd_conditions(args) -> int:
+    from checkvalve.parameters import condition_names, load_condition
+
+    for name in condition_names():
+        c = load_condition(name)
+        target = (
+            f"mean load pressure {c.load_pressure_mean / 1e6:.4g} MPa"
+            if c.load_pressure_mean is not None
+            else f"(Cd A)_vo {c.vo_area:.4g} m^2"
+        )
+        print(
+            f"{name:15s} {c.speed_rpm:7.1f} rpm, P_charge {c.charge_pressure / 1e6:.3g} MPa, {target}"
+            f"  ({c.description})"
+        )
+    return 0
+
+
+_COMMANDS = {"simulate": _cmd_simulate, "params": _cmd_params, "conditions": _cmd_conditions}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``) and return the exit code."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help, --version or a usage error
+        return int(exc.code or 0)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s", stream=sys.stderr
+    )
+    try:
+        return _COMMANDS[args.command](args)
+    except CheckvalveError as exc:
+        print(f"calibrate: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
