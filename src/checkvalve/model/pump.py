@@ -122,7 +122,7 @@ def build_pump_model(parameter_names: tuple[str, ...], options: ModelOptions) ->
     dyn = {}
     for v in VALVES:
         dQo_dt = ca.jtimes(Q_o[v], z, z_rate)
-        dyn[v] = disc_dynamics(xv[v][0], xv[v][1], dP[v], Q_o[v], dQo_dt, par, v, options)
+        dyn[v] = disc_dynamics(xv[v][0], xv[v][1], dP[v], Q[v], dQo_dt, par, v, options)
 
     zdot = ca.vertcat(
         dP_cyl,
@@ -147,7 +147,7 @@ def build_pump_model(parameter_names: tuple[str, ...], options: ModelOptions) ->
     for v in VALVES:
         out[f"{v}_dP"] = dP[v]
         out[f"{v}_Q_orifice"] = Q_o[v]
-        out[f"{v}_Q"] = dyn[v]["Q"]
+        out[f"{v}_Q"] = Q[v]
         out[f"{v}_Re"] = reynolds_number(Q_o[v], rho, par["fluid.mu"], par["valve.d_port"])  # Eq. (26)
         out[f"{v}_accel"] = dyn[v]["accel"]
         for term in FORCE_TERMS:

@@ -36,20 +36,20 @@ def orifice_flow(x, dP, par: ParameterView, options: ModelOptions):
     )
 
 
-def disc_dynamics(x, v, dP, Q_o, dQo_dt, par: ParameterView, which: str, options: ModelOptions) -> dict:
+def disc_dynamics(x, v, dP, Q, dQo_dt, par: ParameterView, which: str, options: ModelOptions) -> dict:
     """Forces on one disc and its acceleration, Eqs. (11)-(20) and (23)-(24).
 
     Parameters
     ----------
     x, v : disc position [m] and velocity [m/s].
     dP : pressure drop in the valve's opening direction [Pa].
-    Q_o : orifice flow [m^3/s] (:func:`orifice_flow`).
-    dQo_dt : its time derivative along the trajectory [m^3/s^2] (for Eq. 19).
+    Q : valve flow [m^3/s], Eqs. (23)-(24): the orifice flow of :func:`orifice_flow` plus ``A_valve v``.
+    dQo_dt : the time derivative of the orifice flow along the trajectory [m^3/s^2] (for Eq. 19).
     which : ``"inlet"`` or ``"delivery"``.
 
     Returns
     -------
-    dict with ``Q`` (valve flow, Eqs. 23-24), ``F_<term>`` for every term of :data:`FORCE_TERMS`
+    dict with ``F_<term>`` for every term of :data:`FORCE_TERMS`
     (each computed whether or not it is switched on, for the force budget), ``F`` (the net force
     that acts) and ``accel`` (dv/dt).
 
@@ -62,7 +62,6 @@ def disc_dynamics(x, v, dP, Q_o, dQo_dt, par: ParameterView, which: str, options
     m = par["valve.mass"]
     A_valve = circle_area(par["valve.d_valve"])
     L = par["valve.damping_length"]
-    Q = valve.valve_flow(Q_o, v, A_valve)  # Eqs. (23), (24)
     F = {
         "pressure": valve.pressure_force(dP, A_valve),  # Eq. (13)
         "spring": valve.spring_force(x, par["valve.k_spring"], par["valve.x_preload"]),  # Eq. (14)
@@ -106,7 +105,7 @@ def disc_dynamics(x, v, dP, Q_o, dQo_dt, par: ParameterView, which: str, options
     }
     net = valve.net_force(*(F[t] if on[t] else 0.0 for t in FORCE_TERMS))  # Eq. (20)
     out = {f"F_{t}": F[t] for t in FORCE_TERMS}
-    out.update(Q=Q, F=net, accel=accel)
+    out.update(F=net, accel=accel)
     return out
 
 
@@ -127,7 +126,8 @@ def valve_only_model(names: tuple[str, ...], options: ModelOptions, which: str) 
     x, v = z[0], z[1]
     dP, dP_rate = u[0], u[1]
     Q_o = orifice_flow(x, dP, par, options)
+    Q = valve.valve_flow(Q_o, v, circle_area(par["valve.d_valve"]))  # Eqs. (23), (24)
     dQo_dt = ca.jacobian(Q_o, x) * v + ca.jacobian(Q_o, dP) * dP_rate
-    d = disc_dynamics(x, v, dP, Q_o, dQo_dt, par, which, options)
+    d = disc_dynamics(x, v, dP, Q, dQo_dt, par, which, options)
     zdot = ca.vertcat(v, d["accel"])  # Eqs. (11)-(12)
-    return ca.Function(f"valve_ode_{which}", [z, u, p], [zdot, d["Q"], d["F"]], ["z", "u", "p"], ["zdot", "Q", "F"])
+    return ca.Function(f"valve_ode_{which}", [z, u, p], [zdot, Q, d["F"]], ["z", "u", "p"], ["zdot", "Q", "F"])

@@ -43,6 +43,19 @@ def write_raw(path, channels, units, **attrs):
             f.attrs[k] = v
 
 
+def measured_channels(n=20):
+    """Raw channels of a measured file in the units of :func:`base_units` (ms, mm, bar, ...)."""
+    return {
+        "time": np.arange(n) * 0.1,
+        "piston_position": np.ones(n),
+        "cylinder_pressure": np.full(n, 20.0),
+        "load_pressure": np.full(n, 2.7),
+        "tank_pressure": np.full(n, 101.325),
+        "inlet_lts_voltage": np.zeros(n),
+        "delivery_position": np.full(n, 300.0),
+    }
+
+
 def base_units():
     return {
         "time": "ms",
@@ -56,16 +69,7 @@ def base_units():
 
 
 def test_measured_file_in_other_units_without_parameters(tmp_path):
-    n = 20
-    ch = {
-        "time": np.arange(n) * 0.1,
-        "piston_position": np.ones(n),
-        "cylinder_pressure": np.full(n, 20.0),
-        "load_pressure": np.full(n, 2.7),
-        "tank_pressure": np.full(n, 101.325),
-        "inlet_lts_voltage": np.zeros(n),
-        "delivery_position": np.full(n, 300.0),
-    }
+    ch = measured_channels()
     write_raw(tmp_path / "m.h5", ch, base_units(), source="measured", pump_speed_rpm=600.0)
     tr = read_traces(tmp_path / "m.h5")
     assert tr.parameters is None and tr.source == "measured"
@@ -96,16 +100,7 @@ def test_measured_file_in_other_units_without_parameters(tmp_path):
     ],
 )
 def test_bad_files_are_one_line_errors(tmp_path, mutate, message):
-    n = 20
-    ch = {
-        "time": np.arange(n) * 0.1,
-        "piston_position": np.ones(n),
-        "cylinder_pressure": np.full(n, 20.0),
-        "load_pressure": np.full(n, 2.7),
-        "tank_pressure": np.full(n, 101.325),
-        "inlet_lts_voltage": np.zeros(n),
-        "delivery_position": np.full(n, 300.0),
-    }
+    ch = measured_channels()
     units, attrs = base_units(), {"source": "measured", "pump_speed_rpm": 600.0}
     mutate(ch, units, attrs)
     path = tmp_path / "bad.h5"
