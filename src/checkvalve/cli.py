@@ -19,7 +19,7 @@ __all__ = ["main"]
 
 log = logging.getLogger("checkvalve")
 
-_MAX_REVOLUTIONS = 10_000
+_MAX_REVOLUTIONS = 1_000  # about 1e6 samples at 10 kHz
 
 
 class _Parser(argparse.ArgumentParser):
@@ -142,7 +142,13 @@ def _cmd_simulate(args) -> int:
             log.info("integrating %d revolutions from rest", args.revolutions)
         else:
             z0 = res.periodic.z0
-        traces = sim.traces(res.condition, z0, args.revolutions, vo_area=res.periodic.vo_area)
+        traces = sim.traces(
+            res.condition,
+            z0,
+            args.revolutions,
+            vo_area=res.periodic.vo_area,
+            progress=lambda k, n: log.info("  traces: revolution %d of %d", k, n),
+        )
         path = write_traces(args.out, traces, overwrite=args.force)
         print(
             f"wrote {path} ({len(traces)} samples, {args.revolutions} revolution(s), "

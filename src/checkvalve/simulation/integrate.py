@@ -146,24 +146,37 @@ class RevolutionIntegrator:
         q = np.vstack([np.zeros(q.shape[1]), q])
         return Revolution(tau=np.linspace(0.0, 1.0, n + 1), z=z, q=q)
 
-    def sample(self, z0: np.ndarray, p: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """States (SI, shape (len(tau), 6)) at revolution fractions ``tau`` (increasing, may exceed 1).
+    def sample(
+        self,
+        z0: np.ndarray,
+        p: np.ndarray,
+        tau: np.ndarray,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> np.ndarray:
+        """States (SI, shape (len(tau), 6)) at revolution fractions ``tau`` (increasing, from 0, may exceed 1).
 
-        ``tau[0]`` may be 0 (the start state is returned there). Used to write traces at a fixed
-        sample rate over several revolutions.
+        Integrated one revolution at a time from ``z0`` at ``tau = 0`` (``progress(done, total)`` after
+        each); used to write traces at a fixed sample rate over several revolutions.
         """
         tau = np.asarray(tau, dtype=float)
-        tout = tau[tau > 0]
-        if tout.size:
+        revolutions = max(1, math.ceil(tau[-1])) if tau.size else 0
+        out = np.empty((tau.size, 6))
+        z = np.asarray(z0, dtype=float)
+        for k in range(revolutions):
+            inside = (tau >= k) & (tau < k + 1) if k + 1 < revolutions else tau >= k
+            local = tau[inside] - k
+            tout = np.union1d(local[local > 0], [1.0])  # increasing, ends at the next TDC
             F = ca.integrator("samples", "cvodes", self.dae, 0.0, list(tout), self._opts)
             try:
-                xs = np.asarray(F(x0=np.append(z0 / STATE_SCALE, 0.0), p=p)["xf"])[:6, :].T * STATE_SCALE
+                xs = np.asarray(F(x0=np.append(z / STATE_SCALE, 0.0), p=p)["xf"])[:6, :].T * STATE_SCALE
             except RuntimeError:
-                raise self._locate_failure(z0, p, float(tout[-1])) from None
-        else:
-            xs = np.zeros((0, 6))
-        head = np.tile(z0, (tau.size - tout.size, 1))
-        return np.vstack([head, xs])
+                raise self._locate_failure(z, p, revolution=k) from None
+            states = np.vstack([z, xs])  # at tau = 0 and at every tout
+            out[inside] = states[np.searchsorted(np.concatenate([[0.0], tout]), local)]
+            z = xs[-1]
+            if progress is not None:
+                progress(k + 1, revolutions)
+        return out
 
     def transient(
         self,
@@ -177,7 +190,10 @@ class RevolutionIntegrator:
         out = []
         z = np.asarray(z0, dtype=float)
         for k in range(revolutions):
-            rev = self.revolution(z, p, n_points)
+            try:
+                rev = self.revolution(z, p, n_points)
+            except SolverError as exc:
+                raise SolverError(f"revolution {k + 1} of {revolutions}: {exc}") from None
             out.append(rev)
             z = rev.z[-1]
             if progress is not None:
@@ -185,8 +201,10 @@ class RevolutionIntegrator:
         return out
 
     # ------------------------------------------------------------------------------------------
-    def _locate_failure(self, z0: np.ndarray, p: np.ndarray, span: float = 1.0) -> SolverError:
-        """Re-run ``span`` revolutions in half-degree segments to name the crank angle where it fails.
+    def _locate_failure(self, z0: np.ndarray, p: np.ndarray, revolution: int | None = None) -> SolverError:
+        """Re-run the revolution in half-degree segments to name the crank angle where it fails.
+
+        ``revolution`` (counted from 0) is named in the message when the failing run had several.
 
         A segment either fails outright or, added up, the segments exhaust the step budget that the
         whole revolution had (``max_num_steps``): either way the angle reached is reported.
@@ -196,7 +214,7 @@ class RevolutionIntegrator:
         steps = 0
         limit = f"used up its step limit (solver.max_num_steps = {self.settings.max_num_steps})"
         reason = "could not continue"
-        for _ in range(math.ceil(span * _FAILURE_SEGMENTS)):
+        for _ in range(_FAILURE_SEGMENTS):
             try:
                 x_next = np.asarray(seg(x0=x, p=p)["xf"]).ravel()
             except RuntimeError as exc:
@@ -212,10 +230,9 @@ class RevolutionIntegrator:
                 reason = limit
                 break
             x = x_next
-        revolution, fraction = divmod(x[6], 1.0)
-        where = f"crank angle {360.0 * fraction:.1f} deg after top dead centre"
-        if span > 1.0:
-            where += f" of revolution {int(revolution) + 1}"
+        where = f"crank angle {360.0 * x[6]:.1f} deg after top dead centre"
+        if revolution is not None:
+            where += f" of revolution {revolution + 1}"
         state = ", ".join(
             f"{n} = {v:.6g} {u}" for n, v, u in zip(STATE_NAMES, x[:6] * STATE_SCALE, STATE_UNITS, strict=True)
         )

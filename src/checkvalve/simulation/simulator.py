@@ -285,6 +285,7 @@ class PumpSimulator:
         vo_area: float | None = None,
         sample_rate: float | None = None,
         attributes: dict | None = None,
+        progress: Callable[[int, int], None] | None = None,
     ) -> Traces:
         """Sampled traces of ``revolutions`` revolutions from ``z0`` (at top dead centre, t = 0).
 
@@ -295,7 +296,7 @@ class PumpSimulator:
         fs = sample_rate or self.settings.trace_sample_rate
         T = condition.period
         t = np.arange(0.0, revolutions * T, 1.0 / fs)
-        z = self.integrator.sample(z0, p, t / T)
+        z = self.integrator.sample(z0, p, t / T, progress)
         y = self.evaluate_outputs(z, t, p)
         col = {name: i for i, name in enumerate(OUTPUT_NAMES)}
         channels = {

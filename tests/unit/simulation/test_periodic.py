@@ -37,8 +37,8 @@ def test_mass_balance_over_the_cycle(pset, baseline):
     V = baseline.output("V_cyl")
     rhs = np.sum(0.5 * (V[1:] + V[:-1]) * np.diff(np.interp(P, grid, G)))
     assert lhs > 0.01e-6  # the air makes it about 1 % of the delivery: worth checking
-    # tolerance: the Stieltjes sum on the 0.1-degree grid, V varying within an interval (about 1e-3)
-    assert rhs == pytest.approx(lhs, rel=2e-3)
+    # tolerance: the Stieltjes sum on the 0.1-degree grid, V varying within an interval (found 1.3e-4)
+    assert rhs == pytest.approx(lhs, rel=1e-3)
 
 
 def test_slow_mode_is_about_a_minute_and_the_sensitivities_are_exact(pset, simulator, baseline):
