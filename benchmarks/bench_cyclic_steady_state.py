@@ -95,7 +95,9 @@ def brute_force_estimate(sim, cond, result):
     tol = sim.settings.slow_tol * 1e6  # Pa
     revolutions = math.log(tol / e0) / math.log(m)
     t0 = time.perf_counter()
-    sim.integrator.transient(z_star, p, 5)
+    z = z_star
+    for _ in range(5):  # the cheapest revolution: end state only, no output grid, no sensitivities
+        z, _ = sim.integrator.end_state(z, p)
     per_rev = (time.perf_counter() - t0) / 5
     return revolutions, per_rev, m, e0
 
