@@ -12,8 +12,10 @@ import pytest
 from checkvalve.parameters import load_condition, load_parameters
 from checkvalve.simulation import PumpSimulator
 
+#: the checkout
+REPO = Path(__file__).resolve().parents[1]
 #: the paper and reference data beside the checkout (tests may read it in place, never copy it)
-SHARED = Path(__file__).resolve().parents[2] / "shared"
+SHARED = REPO.parent / "shared"
 
 CONDITIONS = ("baseline", "high_pressure", "high_speed")
 

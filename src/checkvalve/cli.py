@@ -77,11 +77,29 @@ def _build_parser() -> argparse.ArgumentParser:
         "--json", action="store_true", help="print the metrics as JSON (one object; keyed by condition if several)"
     )
 
+    cd = sub.add_parser("cd", help="fit the discharge-coefficient correlation (Eq. 27) to flow-bench runs")
+    cd.add_argument("csv", metavar="FILE.csv", help="flow-bench data: opening, flow_rate, pressure_drop with units")
+    cd.add_argument("--out", metavar="DIR", help="output folder (default reports/cd/<file stem>/)")
+    parameter_options(cd)
+    cd.add_argument(
+        "--columns", metavar="NAME=COLUMN,...", help="read other column names, e.g. flow_rate=Q,pressure_drop=dP"
+    )
+    cd.add_argument("--loss", choices=("linear", "soft_l1", "huber"), default="linear", help="robust loss for outliers")
+    cd.add_argument("--starts", type=int, default=8, metavar="N", help="multi-start: starting points (default 8)")
+    cd.add_argument("--drop-invalid", action="store_true", help="skip rows with non-finite or non-positive values")
+    cd.add_argument("--absolute-sigma", action="store_true", help="take the uncertainties as absolute (no rescaling)")
+    cd.add_argument("--force", action="store_true", help="overwrite existing result files")
+    cd.add_argument("--json", action="store_true", help="print cd_fit.json instead of the table")
+
     par = sub.add_parser("params", help="print the resolved parameter set (Table 1 plus overlays) as TOML")
     parameter_options(par)
 
     sub.add_parser("conditions", help="list the operating conditions")
     return parser
+
+
+def _warn(message: str) -> None:
+    print(f"calibrate: warning: {message}", file=sys.stderr)
 
 
 def _split_sets(sets: Sequence[str]) -> tuple[list[str], list[str], dict[str, str]]:
@@ -122,6 +140,9 @@ def _cmd_simulate(args) -> int:
     for cond in conditions:
         log.info("solving the cyclic steady state of %s", cond.name)
         results.append(sim.steady_state(cond, progress=lambda k, r: log.info("  revolution %d: residual %.2e", k, r)))
+    for r in results:
+        for w in r.warnings:
+            _warn(f"{r.condition.name}: {w}")
     converged = all(r.periodic.converged for r in results)
     if args.json:
         payload = (
@@ -158,6 +179,39 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_cd(args) -> int:
+    from checkvalve.pipeline import calibrate_cd
+
+    param_sets, condition_sets, solver_sets = _split_sets(args.set)
+    if condition_sets or solver_sets:
+        raise ParameterError("calibrate cd takes parameter keys only (no condition.* or solver.*)")
+    if args.starts < 1:
+        raise ParameterError(f"--starts must be at least 1, not {args.starts}")
+    run = calibrate_cd(
+        args.csv,
+        args.out,
+        overlays=args.params,
+        sets=param_sets,
+        columns=args.columns,
+        loss=args.loss,
+        starts=args.starts,
+        drop_invalid=args.drop_invalid,
+        absolute_sigma=args.absolute_sigma,
+        force=args.force,
+    )
+    for problem in run.result.data.dropped:
+        _warn(f"{args.csv}: dropped {problem}")
+    if args.json:
+        print(json.dumps(run.result.to_dict(), indent=2))
+    else:
+        print(run.result.summary())
+    print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
+    if not run.result.fit.success:
+        print(f"calibrate: error: the Cd fit did not converge ({run.result.fit.message})", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _cmd_params(args) -> int:
     from checkvalve.parameters import load_parameters, to_toml
 
@@ -185,7 +239,7 @@ def _cmd_conditions(args) -> int:
     return 0
 
 
-_COMMANDS = {"simulate": _cmd_simulate, "params": _cmd_params, "conditions": _cmd_conditions}
+_COMMANDS = {"simulate": _cmd_simulate, "cd": _cmd_cd, "params": _cmd_params, "conditions": _cmd_conditions}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

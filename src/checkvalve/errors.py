@@ -3,7 +3,7 @@ can exit with 2 for the first and 1 for the second, with a one-line message and 
 
 from __future__ import annotations
 
-__all__ = ["CheckvalveError", "ParameterError", "DatasetError", "SolverError", "EstimationError"]
+__all__ = ["CheckvalveError", "ParameterError", "DatasetError", "OutputExistsError", "SolverError", "EstimationError"]
 
 
 class CheckvalveError(Exception):
@@ -19,6 +19,10 @@ class ParameterError(CheckvalveError, ValueError):
 
 class DatasetError(CheckvalveError, ValueError):
     """A data file is missing, malformed or inconsistent (names the file, the column and the row)."""
+
+
+class OutputExistsError(CheckvalveError, FileExistsError):
+    """A result file exists and overwriting it was not asked for (``--force``)."""
 
 
 class SolverError(CheckvalveError, RuntimeError):

@@ -8,7 +8,6 @@ converts to rad/s. The registry is built on first use (it takes about half a sec
 from __future__ import annotations
 
 import functools
-import math
 
 import numpy as np
 
@@ -39,27 +38,43 @@ def parse_unit(unit: str):
 
 
 @functools.cache
-def _factor(unit: str) -> tuple[float, str]:
-    """Multiplicative factor to SI base units and the SI unit's dimensionality string."""
+def _factor(unit: str) -> tuple[float, str, bool]:
+    """Factor to SI base units, the dimensionality string, and whether the unit is multiplicative.
+
+    Offset units (degC, degF) are not multiplicative: they are converted through pint.
+    """
     ureg = registry()
-    q = ureg.Quantity(1.0, parse_unit(unit)).to_base_units()
-    return float(q.magnitude), str(q.dimensionality)
+    u = parse_unit(unit)
+    q = ureg.Quantity(1.0, u)
+    multiplicative = bool(q._is_multiplicative)
+    base = q.to_base_units()
+    return float(base.magnitude), str(base.dimensionality), multiplicative
+
+
+def _convert(value, unit: str, to_base: bool):
+    factor, _, multiplicative = _factor(unit)
+    scalar = isinstance(value, (int, float))
+    arr = np.asarray(value, dtype=float)
+    if multiplicative:
+        out = arr * factor if to_base else arr / factor
+    else:
+        ureg = registry()
+        if to_base:
+            out = np.asarray(ureg.Quantity(arr, parse_unit(unit)).to_base_units().magnitude, dtype=float)
+        else:
+            base = ureg.Quantity(1.0, parse_unit(unit)).to_base_units().units
+            out = np.asarray(ureg.Quantity(arr, base).to(parse_unit(unit)).magnitude, dtype=float)
+    return float(out) if scalar else out
 
 
 def to_si(value, unit: str):
-    """Convert ``value`` (float or array) given in ``unit`` to SI base units."""
-    factor, _ = _factor(unit)
-    if isinstance(value, (int, float)):
-        return float(value) * factor
-    return np.asarray(value, dtype=float) * factor
+    """Convert ``value`` (float or array) given in ``unit`` to SI base units (degC -> K with offset)."""
+    return _convert(value, unit, True)
 
 
 def from_si(value, unit: str):
     """Convert an SI value to ``unit`` (for display and for writing files in a chosen unit)."""
-    factor, _ = _factor(unit)
-    if isinstance(value, (int, float)):
-        return float(value) / factor
-    return np.asarray(value, dtype=float) / factor
+    return _convert(value, unit, False)
 
 
 def si_unit(unit: str) -> str:
@@ -70,4 +85,4 @@ def si_unit(unit: str) -> str:
 
 def compatible(unit: str, reference: str) -> bool:
     """True when ``unit`` has the dimension of ``reference`` (angles count as dimensionless)."""
-    return _factor(unit)[1] == _factor(reference)[1] and math.isfinite(_factor(unit)[0])
+    return _factor(unit)[1] == _factor(reference)[1]

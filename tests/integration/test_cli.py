@@ -64,7 +64,7 @@ def test_simulate_writes_traces_at_10_khz(capsys, tmp_path):
     assert abs(P[n] - P[0]) < 10.0
     # written again only with --force
     code, _, err = run(capsys, "simulate", "--out", str(path))
-    assert code == 2 and "file exists" in err
+    assert code == 2 and "already exist" in err
     assert run(capsys, "simulate", "--out", str(path), "--force")[0] == 0
 
 

@@ -28,8 +28,6 @@ simulated files only, ``parameters`` (the parameter set as TOML text). Other roo
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +35,7 @@ import numpy as np
 
 from checkvalve import units
 from checkvalve.errors import DatasetError
+from checkvalve.io.output import write_files
 
 __all__ = ["Traces", "REQUIRED_CHANNELS", "OPTIONAL_CHANNELS", "read_traces", "write_traces"]
 
@@ -84,21 +83,17 @@ class Traces:
 
 
 def write_traces(path: str | Path, traces: Traces, overwrite: bool = False) -> Path:
-    """Write ``traces`` to ``path`` atomically (a temporary file renamed into place).
+    """Write ``traces`` to ``path`` atomically (see :func:`checkvalve.io.output.write_files`).
 
-    Raises :class:`DatasetError` if the file exists and ``overwrite`` is false, or if the traces are
-    not valid (the same checks as :func:`read_traces`).
+    Raises :class:`OutputExistsError` if the file exists and ``overwrite`` is false, and
+    :class:`DatasetError` if the traces are not valid (the same checks as :func:`read_traces`).
     """
     import h5py
 
     path = Path(path)
-    if path.exists() and not overwrite:
-        raise DatasetError(f"{path}: file exists (use --force to overwrite)")
     _validate(traces.channels, traces, str(path))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".h5.part", dir=path.parent)
-    os.close(fd)
-    try:
+
+    def write(tmp: Path) -> None:
         with h5py.File(tmp, "w") as f:
             for name, data in traces.channels.items():
                 ds = f.create_dataset(name, data=np.asarray(data, dtype=float), compression="gzip", shuffle=True)
@@ -109,10 +104,8 @@ def write_traces(path: str | Path, traces: Traces, overwrite: bool = False) -> P
                 f.attrs["parameters"] = traces.parameters
             for key, value in traces.attributes.items():
                 f.attrs[key] = value
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+
+    write_files({path: write}, overwrite)
     return path
 
 

@@ -239,6 +239,11 @@ def _check_relations(p: ParameterSet, origin: str) -> None:
             f"{origin}: valve.d_valve = {p.disc.d_valve:g} m must exceed valve.d_port = {p.disc.d_port:g} m"
         )
     d = p.discharge
+    if not d.re_max > d.re_min:
+        raise ParameterError(
+            f"{origin}: discharge.re_max = {d.re_max:g} must exceed discharge.re_min = {d.re_min:g} "
+            "(the Reynolds range of the correlation's data)"
+        )
     c1 = wu_low_reynolds_slope(d.Cd_inf, d.wu_A, d.wu_B, d.wu_C)
     if not c1 > 0:
         raise ParameterError(

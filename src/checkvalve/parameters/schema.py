@@ -57,6 +57,8 @@ class Spec:
     lt: float | None = None
     le: float | None = None
     choices: tuple[str, ...] | None = None
+    #: whether +inf is an admissible value (an open upper end)
+    allow_inf: bool = False
 
     def range_text(self) -> str:
         lo = f"{self.gt} < " if self.gt is not None else f"{self.ge} <= " if self.ge is not None else ""
@@ -69,7 +71,7 @@ class Spec:
         return f"{key} = {value:g}{unit} is outside the allowed range {self.range_text()}"
 
     def admits(self, value: float) -> bool:
-        if not math.isfinite(value):
+        if math.isnan(value) or (math.isinf(value) and not (self.allow_inf and value > 0)):
             return False
         return not (
             (self.gt is not None and not value > self.gt)
@@ -174,6 +176,10 @@ class Discharge:
     wu_A: float = quantity("1", "A", "Wu coefficient A (Eq. 27)")
     wu_B: float = quantity("1", "B", "Wu coefficient B (Eq. 27)", gt=0)
     wu_C: float = quantity("1", "C", "Wu coefficient C (Eq. 27)", gt=0)
+    re_min: float = quantity("1", "Re_min", "lowest Reynolds number of the data behind the correlation", ge=0)
+    re_max: float = quantity(
+        "1", "Re_max", "highest Reynolds number of the data behind the correlation (inf: unknown)", gt=0, allow_inf=True
+    )
 
 
 @dataclass(frozen=True)

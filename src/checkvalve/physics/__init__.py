@@ -1,7 +1,7 @@
 """The paper's equations, one concern per module, each usable on floats, numpy arrays and CasADi symbols.
 
 ``fluid`` (Eqs. 1-2), ``kinematics`` (3-4), ``circuit`` (5-10), ``valve`` (11-20, 22-24),
-``orifice`` (21, 26-28). ``backend`` holds the elementary functions that dispatch between numpy and
+``orifice`` (21, 25-28). ``backend`` holds the elementary functions that dispatch between numpy and
 CasADi.
 """
 

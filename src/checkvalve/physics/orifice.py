@@ -1,4 +1,4 @@
-"""Orifice flow with a Reynolds-dependent discharge coefficient, Eqs. (21), (26)-(28).
+"""Orifice flow with a Reynolds-dependent discharge coefficient, Eqs. (21), (25)-(28).
 
 Legend (SI units):
 
@@ -41,6 +41,8 @@ from checkvalve.physics import backend as bk
 
 __all__ = [
     "orifice_flow",
+    "measured_discharge_coefficient",
+    "wu_reynolds_elasticity",
     "reynolds_coefficient",
     "reynolds_number",
     "wu_discharge_coefficient",
@@ -62,6 +64,11 @@ def orifice_flow(Cd, A_o, dP, rho):
     :func:`wu_orifice_flow`, which solves this together with Eq. (27).
     """
     return Cd * A_o * bk.sqrt(2.0 * bk.fabs(dP) / rho) * bk.if_else(dP >= 0, 1.0, -1.0)  # Eq. (21)
+
+
+def measured_discharge_coefficient(Q_o, A_o, dP, rho):
+    """Discharge coefficient from a flow-bench point, Eq. (25): ``Cd = Q_o / (A_o sqrt(2 dP / rho))``."""
+    return Q_o / (A_o * bk.sqrt(2.0 * dP / rho))  # Eq. (25)
 
 
 def reynolds_coefficient(rho, mu, d_port):
@@ -91,6 +98,16 @@ def wu_discharge_coefficient(Re, Cd_inf, A, B, C):
 
 
 _S_FLOOR = 1e-12  # sqrt(Re) below which phi(s) = Cd(s)/s is evaluated at the floor (error ~1e-11)
+
+
+def wu_reynolds_elasticity(Re, Cd_inf, A, B, C):
+    """``Re dCd/dRe`` of Eq. (27): ``s/2 dCd/ds`` with ``s = sqrt(Re)``, finite at ``Re = 0`` (where it is 0).
+
+    Used to propagate a flow-rate error, which moves both Cd (Eq. 25) and Re (Eq. 26), into the
+    residual of a Cd fit.
+    """
+    s = bk.sqrt(bk.fmax(Re, 0.0))
+    return 0.5 * s * (-A * B * bk.exp(-B * s) + (Cd_inf + A) * C * bk.exp(-C * s))
 
 
 def wu_low_reynolds_slope(Cd_inf, A, B, C):

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,7 +28,6 @@ from checkvalve.simulation.settings import SolverSettings
 
 __all__ = ["PumpSimulator", "SimulationResult", "rest_state"]
 
-log = logging.getLogger(__name__)
 
 _CC = 1e6  # m^3 -> cm^3
 _MPA = 1e-6  # Pa -> MPa
@@ -246,14 +244,20 @@ class PumpSimulator:
                 f"the solved (Cd A)_vo = {sol.vo_area:.4g} m^2 is outside Table 1's plausible range "
                 f"{lo:.3g}-{hi:.3g} m^2"
             )
+        d = pset.discharge
+        for v in VALVES:
+            re_peak = metrics["max_reynolds"][v]
+            if re_peak > d.re_max:
+                warnings.append(
+                    f"the {v} valve reaches Re = {re_peak:.1f}, above the range of the discharge-coefficient "
+                    f"data (Re {d.re_min:.3g}-{d.re_max:.3g}): Eq. 27 is extrapolated there"
+                )
         if not sol.converged:
             warnings.append(
                 f"the cyclic steady state did not converge in {sol.iterations} revolutions (mismatch "
                 f"{sol.mismatch:.2e}, tolerance {self.settings.periodic_tol:g}; slow correction "
                 f"{sol.slow_correction:.2e}, tolerance {self.settings.slow_tol:g})"
             )
-        for w in warnings:
-            log.warning("%s: %s", condition.name, w)
         return SimulationResult(
             condition=condition,
             parameters=pset,

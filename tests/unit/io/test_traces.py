@@ -2,7 +2,7 @@ import h5py
 import numpy as np
 import pytest
 
-from checkvalve.errors import DatasetError
+from checkvalve.errors import DatasetError, OutputExistsError
 from checkvalve.io import Traces, read_traces, write_traces
 
 
@@ -123,7 +123,7 @@ def test_too_few_samples_and_not_hdf5(tmp_path):
 
 def test_no_overwrite_and_no_partial_file(tmp_path):
     path = write_traces(tmp_path / "a.h5", make_traces())
-    with pytest.raises(DatasetError, match="file exists"):
+    with pytest.raises(OutputExistsError, match="already exist"):
         write_traces(path, make_traces())
     bad = make_traces(delivery_flow=np.full(50, np.nan))
     with pytest.raises(DatasetError):

@@ -1,0 +1,421 @@
+"""The discharge-coefficient calibration: flow-bench runs -> the Wu et al. correlation (Eqs. 25-28).
+
+Pipeline
+--------
+1. Per point, Cd from Eq. (25) with the curtain area ``A_o = pi d_port x`` (Eq. 22 as corrected) and
+   Re from Eq. (26) with the perimeter ``2 pi d_port``; rho, mu and d_port from the parameter set.
+2. Weights by the effective-variance method: Cd and Re both come from the measured flow, so a flow
+   error ``dQ`` moves the residual ``r = Cd_meas - Cd_model(Re)`` by ``(Cd_meas - Re dCd/dRe) dQ/Q``
+   and a pressure-drop error by ``-Cd_meas dP/(2 dP)``. With ``sigma_Q`` and ``sigma_dP`` per point
+   (columns ``flow_rate_sigma``, ``pressure_drop_sigma``, or the reading-based defaults of
+   :class:`BenchUncertainty`) the residual's standard deviation is
+   ``sqrt(((Cd_meas - Re Cd'(Re)) sigma_Q / Q)^2 + (Cd_meas sigma_dP / (2 dP))^2)``. It depends on
+   the fitted curve through ``Cd'``, so the weights are recomputed from each fit until they settle
+   (three passes are plenty).
+3. Starting values without asking the user: for fixed ``B`` and ``C`` Eq. (27) is linear in
+   ``Cd_inf`` and ``A`` (``Cd = Cd_inf (1 - e^{-Cs}) + A (e^{-Bs} - e^{-Cs})``, ``s = sqrt(Re)``), so a
+   grid over ``B < C`` with a weighted linear solve at each node (variable projection) gives the
+   best start; :func:`fit_curve` then refines all four, in ``ln B`` and ``ln C`` so that ``B, C > 0``
+   hold without bounds (Levenberg-Marquardt), and a last fit in the natural parameters from that
+   solution gives the reported covariance.
+4. The form is symmetric under ``(A, B, C) -> (-(Cd_inf + A), C, B)``; the result is reported with
+   ``B < C``, as in Eq. (28).
+5. Does Cd depend on the opening? The pooled fit is compared with separate fits per opening by an
+   F-test on the weighted residual sums of squares (p-value small: it does).
+
+The covariance is scaled by the reduced chi-square (``absolute_sigma=False``) unless asked otherwise,
+so intervals stay honest if the stated transducer uncertainties are off; the reduced chi-square is
+reported to show whether they were right.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from checkvalve.errors import DatasetError, EstimationError
+from checkvalve.estimation.least_squares import fit_curve
+from checkvalve.estimation.result import FitResult
+from checkvalve.io.tables import Column, read_table
+from checkvalve.parameters import ParameterSet
+from checkvalve.physics.orifice import (
+    measured_discharge_coefficient,
+    reynolds_number,
+    wu_discharge_coefficient,
+    wu_reynolds_elasticity,
+)
+from checkvalve.physics.valve import curtain_area
+
+__all__ = [
+    "BENCH_COLUMNS",
+    "BenchData",
+    "BenchUncertainty",
+    "CdFit",
+    "load_bench_data",
+    "fit_discharge_coefficient",
+    "CD_PARAMETER_NAMES",
+]
+
+#: the columns of a flow-bench CSV (SI units shown; any unit of that dimension is accepted)
+BENCH_COLUMNS = (
+    Column("opening", "m", positive=True),
+    Column("flow_rate", "m^3/s", positive=True),
+    Column("pressure_drop", "Pa", positive=True),
+    Column("flow_rate_sigma", "m^3/s", required=False, positive=True),
+    Column("pressure_drop_sigma", "Pa", required=False, positive=True),
+    Column("temperature", "K", required=False),
+    Column("run", required=False, identifier=True),
+)
+CD_PARAMETER_NAMES = ("Cd_inf", "A", "B", "C")
+#: parameter-set keys the fitted coefficients and validity range go to
+OVERLAY_KEYS = ("discharge.Cd_inf", "discharge.wu_A", "discharge.wu_B", "discharge.wu_C")
+_WEIGHT_PASSES = 3
+_B_GRID = np.geomspace(3e-3, 3.0, 28)
+_C_GRID = np.geomspace(3e-2, 30.0, 28)
+
+
+@dataclass(frozen=True)
+class BenchUncertainty:
+    """Reading-based default uncertainties (one standard deviation) of the bench transducers.
+
+    ``sigma = relative * reading + offset``: the gear flow meter 0.5 % of reading + 0.005 L/min,
+    the differential pressure 0.25 % of reading + 0.1 kPa. Used where a row has no sigma column.
+    """
+
+    flow_relative: float = 0.005
+    flow_offset: float = 0.005 / 60_000  # m^3/s (0.005 L/min)
+    dp_relative: float = 0.0025
+    dp_offset: float = 100.0  # Pa
+
+    def flow(self, Q):
+        return self.flow_relative * Q + self.flow_offset
+
+    def pressure_drop(self, dP):
+        return self.dp_relative * dP + self.dp_offset
+
+
+@dataclass(frozen=True)
+class BenchData:
+    """Flow-bench points in SI with their uncertainties."""
+
+    opening: np.ndarray
+    flow_rate: np.ndarray
+    pressure_drop: np.ndarray
+    flow_sigma: np.ndarray
+    dp_sigma: np.ndarray
+    runs: tuple[str, ...] = ()
+    temperature: np.ndarray | None = None
+    source: str = ""
+    sha256: str = ""
+    dropped: tuple[str, ...] = ()
+    lines: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    def __len__(self) -> int:
+        return int(self.flow_rate.size)
+
+
+def load_bench_data(
+    path: str | Path,
+    mapping: dict[str, str] | None = None,
+    drop_invalid: bool = False,
+    uncertainty: BenchUncertainty | None = None,
+) -> BenchData:
+    """Read a flow-bench CSV (see :mod:`checkvalve.io.tables` and :data:`BENCH_COLUMNS`)."""
+    t = read_table(path, BENCH_COLUMNS, mapping, drop_invalid)
+    u = uncertainty or BenchUncertainty()
+    Q, dP = t.data["flow_rate"], t.data["pressure_drop"]
+    return BenchData(
+        opening=t.data["opening"],
+        flow_rate=Q,
+        pressure_drop=dP,
+        flow_sigma=t.data.get("flow_rate_sigma", u.flow(Q)),
+        dp_sigma=t.data.get("pressure_drop_sigma", u.pressure_drop(dP)),
+        runs=tuple(t.ids.get("run", ())),
+        temperature=t.data.get("temperature"),
+        source=str(path),
+        sha256=hashlib.sha256(Path(path).read_bytes()).hexdigest(),
+        dropped=t.dropped,
+        lines=t.lines,
+    )
+
+
+def wu_model(Re, p):
+    """Eq. (27) with ``p = (Cd_inf, A, B, C)``: the model whose covariance is reported."""
+    return wu_discharge_coefficient(Re, p[0], p[1], p[2], p[3])
+
+
+def _wu_log(Re, q):
+    """Eq. (27) with ``q = (Cd_inf, A, ln B, ln C)``: B, C > 0 without bounds, so Levenberg-Marquardt applies."""
+    return wu_discharge_coefficient(Re, q[0], q[1], np.exp(q[2]), np.exp(q[3]))
+
+
+def _to_log(p):
+    return np.array([p[0], p[1], np.log(p[2]), np.log(p[3])])
+
+
+def _from_log(q):
+    return np.array([q[0], q[1], np.exp(q[2]), np.exp(q[3])])
+
+
+@dataclass(frozen=True)
+class CdFit:
+    """The calibrated correlation with everything needed to judge it."""
+
+    fit: FitResult
+    reynolds: np.ndarray
+    cd: np.ndarray
+    cd_sigma: np.ndarray
+    opening: np.ndarray
+    fluid: dict[str, float]
+    opening_test: dict
+    data: BenchData
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        return self.fit.values
+
+    @property
+    def reynolds_range(self) -> tuple[float, float]:
+        return float(self.reynolds.min()), float(self.reynolds.max())
+
+    @property
+    def chi2_reduced(self) -> float:
+        return self.fit.rss / self.fit.dof if self.fit.dof > 0 else float("nan")
+
+    def overlay_values(self) -> dict[str, float]:
+        """Parameter-set entries for :func:`checkvalve.parameters.overlay_toml`."""
+        out = dict(zip(OVERLAY_KEYS, (float(v) for v in self.fit.values), strict=True))
+        lo, hi = self.reynolds_range
+        out["discharge.re_min"] = lo
+        out["discharge.re_max"] = hi
+        return out
+
+    def summary(self) -> str:
+        """The printed report: coefficients, fit statistics, validity range, opening test."""
+        d = self.to_dict()
+        lo, hi = d["reynolds_range"]
+        lines = [
+            f"Cd calibration from {self.data.source or 'the data'}: {d['n_points']} points, openings "
+            + ", ".join(f"{x:g}" for x in d["openings_mm"])
+            + " mm",
+            f"  oil rho {self.fluid['rho']:g} kg/m^3, mu {self.fluid['mu']:g} Pa s; "
+            f"d_port {self.fluid['d_port'] * 1e3:g} mm",
+            "",
+            f"  {'coefficient':12s}{'estimate':>12s}{'std. error':>12s}{'95% interval':>28s}{'Eq. 28':>10s}",
+        ]
+        for name, ref in zip(CD_PARAMETER_NAMES, (0.7864, -0.8738, 0.1058, 0.9505), strict=True):
+            par = d["parameters"][name]
+            a, b = par["ci95"]
+            lines.append(f"  {name:12s}{par['value']:12.5f}{par['stderr']:12.5f}   [{a:10.5f}, {b:10.5f}]{ref:10.4f}")
+        lines += [
+            "",
+            "  correlation: "
+            + "; ".join(
+                f"{CD_PARAMETER_NAMES[i]}-{CD_PARAMETER_NAMES[j]} {self.fit.correlation[i, j]:+.3f}"
+                for i in range(4)
+                for j in range(i + 1, 4)
+            ),
+            f"  residual std of Cd {d['cd_residual_std']:.4g}; weighted residual std {d['residual_std']:.4g} "
+            f"(reduced chi-square {d['chi2_reduced']:.3g}: "
+            + (
+                "the stated uncertainties fit the scatter)"
+                if 0.5 < d["chi2_reduced"] < 2
+                else "the stated uncertainties do not match the scatter)"
+            ),
+            f"  valid for Re {lo:.3g} to {hi:.3g} (the data's range; simulations warn outside it)",
+            f"  largest difference from Eq. 28 over that range: {100 * d['max_relative_difference_from_eq28']:.2f} %",
+        ]
+        t = self.opening_test
+        if t.get("p_value") is None:
+            lines.append(f"  opening dependence: {t.get('reason')}")
+        else:
+            verdict = (
+                "Cd depends on the opening" if t["p_value"] < 0.05 else "no evidence that Cd depends on the opening"
+            )
+            lines.append(
+                f"  opening dependence: F = {t['F']:.3g} on ({t['df'][0]}, {t['df'][1]}) dof, "
+                f"p = {t['p_value']:.3g}: {verdict}"
+            )
+        lines.append(
+            f"  fit {'converged' if self.fit.success else 'DID NOT CONVERGE'} ({self.fit.message}); Jacobian by "
+            f"{self.fit.jacobian_method}, loss {self.fit.loss}"
+        )
+        for problem in self.data.dropped:
+            lines.append(f"  dropped: {problem}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """The content of ``cd_fit.json``."""
+        ci = self.fit.confidence_interval(0.95)
+        lo, hi = self.reynolds_range
+        eq28 = wu_discharge_coefficient(np.linspace(lo, hi, 200), 0.7864, -0.8738, 0.1058, 0.9505)
+        ours = wu_model(np.linspace(lo, hi, 200), self.fit.values)
+        return {
+            "parameters": {
+                n: {"value": float(v), "stderr": float(s), "ci95": [float(a), float(b)]}
+                for n, v, s, (a, b) in zip(CD_PARAMETER_NAMES, self.fit.values, self.fit.stderr, ci, strict=True)
+            },
+            "covariance": self.fit.covariance.tolist(),
+            "correlation": self.fit.correlation.tolist(),
+            "parameter_order": list(CD_PARAMETER_NAMES),
+            "reynolds_range": [lo, hi],
+            "n_points": len(self.data),
+            "openings_mm": sorted({round(float(x) * 1e3, 6) for x in self.opening}),
+            "residual_std": self.fit.residual_std,
+            "cd_residual_std": float(np.std(self.fit.residuals, ddof=len(CD_PARAMETER_NAMES))),
+            "chi2_reduced": self.chi2_reduced,
+            "absolute_sigma": self.fit.absolute_sigma,
+            "opening_dependence_p_value": self.opening_test.get("p_value"),
+            "opening_test": self.opening_test,
+            "max_relative_difference_from_eq28": float(np.max(np.abs(ours / eq28 - 1))),
+            "fluid": self.fluid,
+            "success": self.fit.success,
+            "message": self.fit.message,
+            "jacobian_method": self.fit.jacobian_method,
+            "loss": self.fit.loss,
+            "starts": self.fit.starts,
+            "source": {"file": self.data.source, "sha256": self.data.sha256, "dropped_rows": list(self.data.dropped)},
+        }
+
+
+def _residual_sigma(cd, re, Q, dP, sQ, sdP, p):
+    slope = wu_reynolds_elasticity(re, *p) if p is not None else 0.0
+    return np.sqrt(((cd - slope) * sQ / Q) ** 2 + (0.5 * cd * sdP / dP) ** 2)
+
+
+def _projection_start(s, cd, w):
+    """Best (Cd_inf, A, B, C) over a grid of B < C with the linear part solved exactly (variable projection)."""
+    best = (np.inf, None)
+    for B in _B_GRID:
+        eB = np.exp(-B * s)
+        for C in _C_GRID[_C_GRID > B]:
+            eC = np.exp(-C * s)
+            M = np.column_stack([1.0 - eC, eB - eC]) * w[:, None]
+            coef, *_ = np.linalg.lstsq(M, cd * w, rcond=None)
+            r = M @ coef - cd * w
+            cost = r @ r
+            if cost < best[0]:
+                best = (cost, np.array([coef[0], coef[1], B, C]))
+    return best[1]
+
+
+def _canonical(p: np.ndarray) -> np.ndarray:
+    """Report the symmetric solution with B < C (as in Eq. 28)."""
+    Cd_inf, A, B, C = p
+    return p if B <= C else np.array([Cd_inf, -(Cd_inf + A), C, B])
+
+
+#: evaluation budget per run: converging runs need under 250; starts near B = C, where the two
+#: exponentials cancel and Cd_inf, A run off to infinity, are cut short
+_MAX_NFEV = 500
+#: where the multi-start spread is drawn from (Cd_inf, A, ln B, ln C): every plausible orifice
+_START_BOX = ([0.3, -1.5, np.log(3e-3), np.log(3e-2)], [1.2, 0.0, np.log(3.0), np.log(30.0)])
+
+
+def _fit(re, cd, sigma, p0, loss, starts, absolute_sigma, log_scale=True):
+    """One weighted fit from ``p0`` (natural parameters); in ``ln B, ln C`` unless ``log_scale`` is off."""
+    if log_scale:
+        r = fit_curve(
+            _wu_log,
+            re,
+            cd,
+            _to_log(p0),
+            sigma=sigma,
+            absolute_sigma=absolute_sigma,
+            loss=loss,
+            starts=starts,
+            start_box=_START_BOX,
+            max_nfev=_MAX_NFEV,
+        )
+        return r, _from_log(r.values)
+    r = fit_curve(wu_model, re, cd, p0, sigma=sigma, absolute_sigma=absolute_sigma, loss=loss, names=CD_PARAMETER_NAMES)
+    return r, r.values
+
+
+def opening_groups(opening: np.ndarray) -> list[np.ndarray]:
+    keys = np.round(opening / np.max(opening), 9)
+    return [np.nonzero(keys == k)[0] for k in np.unique(keys)]
+
+
+def fit_discharge_coefficient(
+    data: BenchData,
+    pset: ParameterSet,
+    loss: str = "linear",
+    starts: int = 8,
+    absolute_sigma: bool = False,
+) -> CdFit:
+    """Fit Eq. (27) to flow-bench data (see the module docstring for the method).
+
+    Raises :class:`DatasetError` if the data cannot determine the four coefficients (fewer than six
+    points, or all at one Reynolds number) and :class:`EstimationError` if the fit cannot be set up.
+    A fit that runs but does not converge is returned with ``fit.success = False``.
+    """
+    n_p = len(CD_PARAMETER_NAMES)
+    where = data.source or "the data"
+    if len(data) < n_p + 2:
+        raise DatasetError(f"{where}: {len(data)} points; fitting the {n_p} coefficients needs at least {n_p + 2}")
+    rho, mu, d_port = pset.fluid.rho, pset.fluid.mu, pset.disc.d_port
+    A_o = curtain_area(data.opening, d_port)  # Eq. (22), corrected
+    cd = measured_discharge_coefficient(data.flow_rate, A_o, data.pressure_drop, rho)  # Eq. (25)
+    re = reynolds_number(data.flow_rate, rho, mu, d_port)  # Eq. (26)
+    if np.ptp(re) <= 1e-9 * np.max(re):
+        raise DatasetError(f"{where}: all points are at one Reynolds number ({re[0]:.4g}); Eq. 27 needs a range")
+    s = np.sqrt(re)
+    args = (re, data.flow_rate, data.pressure_drop, data.flow_sigma, data.dp_sigma)
+    sigma = _residual_sigma(cd, *args, None)
+    p0 = _projection_start(s, cd, 1.0 / sigma)
+    if p0 is None or not np.all(np.isfinite(p0)):
+        raise EstimationError(f"{where}: no starting values found for the Cd fit")
+    try:
+        for k in range(_WEIGHT_PASSES):  # the multi-start spread only on the first pass
+            sigma = _residual_sigma(cd, *args, p0)
+            _, p = _fit(re, cd, sigma, p0, loss, starts if k == 0 else 1, absolute_sigma)
+            p0 = _canonical(p)
+        # the reported fit, in the natural parameters (for their covariance), from the canonical solution
+        result, _ = _fit(re, cd, sigma, p0, loss, 1, absolute_sigma, log_scale=False)
+    except ValueError as exc:
+        raise EstimationError(f"{where}: the Cd fit could not be set up: {exc}") from None
+    return CdFit(
+        fit=result,
+        reynolds=re,
+        cd=cd,
+        cd_sigma=sigma,
+        opening=data.opening,
+        fluid={"rho": rho, "mu": mu, "d_port": d_port},
+        opening_test=_opening_test(re, cd, sigma, data.opening, result, loss, absolute_sigma),
+        data=data,
+    )
+
+
+def _opening_test(re, cd, sigma, opening, pooled: FitResult, loss, absolute_sigma) -> dict:
+    """F-test of the pooled fit against separate fits per opening (nested models)."""
+    groups = opening_groups(opening)
+    n_p = len(CD_PARAMETER_NAMES)
+    usable = [g for g in groups if g.size > n_p and np.ptp(re[g]) > 0]
+    if len(groups) < 2 or len(usable) < len(groups):
+        reason = "only one opening" if len(groups) < 2 else f"an opening has {n_p} points or fewer"
+        return {"p_value": None, "reason": f"not tested: {reason}", "openings": len(groups)}
+    rss_sep = 0.0
+    per_opening = []
+    for g in groups:
+        r, _ = _fit(re[g], cd[g], sigma[g], pooled.values, loss, 1, absolute_sigma)
+        rss_sep += min(r.rss, float(np.sum(((cd[g] - wu_model(re[g], pooled.values)) / sigma[g]) ** 2)))
+        per_opening.append({"opening_mm": float(opening[g[0]] * 1e3), "n_points": int(g.size), "rss": r.rss})
+    df1 = n_p * (len(groups) - 1)
+    df2 = re.size - n_p * len(groups)
+    F = max((pooled.rss - rss_sep) / df1, 0.0) / (rss_sep / df2) if df2 > 0 and rss_sep > 0 else math.inf
+    p = float(stats.f.sf(F, df1, df2)) if math.isfinite(F) else 0.0
+    return {
+        "p_value": p,
+        "F": F,
+        "df": [df1, df2],
+        "rss_pooled": pooled.rss,
+        "rss_separate": rss_sep,
+        "openings": len(groups),
+        "per_opening": per_opening,
+    }

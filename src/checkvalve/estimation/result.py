@@ -1,0 +1,165 @@
+"""The result of a least-squares fit: estimates, their covariance, intervals and predictions."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+__all__ = ["FitResult"]
+
+
+def _array(value) -> np.ndarray:
+    return np.asarray(value, dtype=float)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """A fitted model (see :func:`checkvalve.estimation.fit_curve`).
+
+    Attributes
+    ----------
+    names : parameter names.
+    values : estimates.
+    stderr : standard errors, ``sqrt(diag(covariance))`` (``inf`` where not estimable).
+    covariance, correlation : parameter covariance and correlation matrices.
+    residuals : ``y - model(x, values)`` (unweighted), one per point.
+    rss : weighted residual sum of squares, ``sum(((y - f) / sigma)^2)``.
+    dof : degrees of freedom, points minus parameters.
+    success, message : whether the optimiser converged, and its account.
+    nfev : model evaluations.
+    jacobian_method : ``"casadi"``, ``"complex_step"`` or ``"finite_difference"``.
+    absolute_sigma : whether ``sigma`` was taken as absolute (covariance not scaled by ``rss/dof``).
+    loss : ``"linear"``, ``"soft_l1"`` or ``"huber"``.
+    starts : number of starting points tried.
+    """
+
+    names: tuple[str, ...]
+    values: np.ndarray
+    stderr: np.ndarray
+    covariance: np.ndarray
+    correlation: np.ndarray
+    residuals: np.ndarray
+    rss: float
+    dof: int
+    success: bool
+    message: str
+    nfev: int
+    jacobian_method: str
+    absolute_sigma: bool = False
+    loss: str = "linear"
+    starts: int = 1
+    model: Callable | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def residual_std(self) -> float:
+        """Weighted residual standard deviation ``sqrt(rss / dof)``."""
+        return float(np.sqrt(self.rss / self.dof)) if self.dof > 0 else float("nan")
+
+    def _quantile(self, level: float) -> float:
+        if not 0 < level < 1:
+            raise ValueError(f"level must be between 0 and 1, not {level}")
+        if self.absolute_sigma or self.dof <= 0:
+            return float(stats.norm.ppf(0.5 + level / 2))
+        return float(stats.t.ppf(0.5 + level / 2, self.dof))
+
+    def confidence_interval(self, level: float = 0.95) -> np.ndarray:
+        """``(p, 2)`` array of lower and upper bounds, ``values -+ q stderr``.
+
+        ``q`` is Student's t quantile with ``dof`` degrees of freedom, or the normal quantile when
+        ``sigma`` is absolute.
+        """
+        q = self._quantile(level)
+        return np.column_stack([self.values - q * self.stderr, self.values + q * self.stderr])
+
+    def predict(self, x_new, level: float = 0.95, sigma_new=None) -> dict[str, np.ndarray]:
+        """The fitted curve at ``x_new`` with confidence and prediction bands (delta method).
+
+        Returns a dict with ``y``, ``confidence`` (lower, upper: where the mean curve lies) and
+        ``prediction`` (lower, upper: where a new observation falls). The prediction variance adds
+        the observation variance: ``sigma_new^2`` if given (absolute), else ``rss/dof`` (the fit's
+        weighted residual variance, which is the observation variance for unit weights).
+        """
+        if self.model is None:
+            raise ValueError("this FitResult has no model (pass model= to from_json to predict)")
+        from checkvalve.estimation.derivatives import build_evaluator
+
+        x_new = np.asarray(x_new, dtype=float)
+        n = x_new.shape[0] if x_new.ndim else 1
+        ev = build_evaluator(self.model, x_new, self.values, n)
+        y = ev.value(self.values)
+        J = ev.jacobian(self.values)
+        var_mean = np.einsum("ij,jk,ik->i", J, np.nan_to_num(self.covariance, posinf=0.0), J)
+        if sigma_new is not None:
+            var_obs = np.broadcast_to(np.asarray(sigma_new, dtype=float) ** 2, y.shape)
+        else:
+            var_obs = np.full(y.shape, self.rss / self.dof if self.dof > 0 else np.nan)
+        q = self._quantile(level)
+        half_c = q * np.sqrt(var_mean)
+        half_p = q * np.sqrt(var_mean + var_obs)
+        return {
+            "y": y,
+            "confidence": np.vstack([y - half_c, y + half_c]),
+            "prediction": np.vstack([y - half_p, y + half_p]),
+        }
+
+    def summary(self, level: float = 0.95) -> str:
+        """A table of estimates, standard errors and intervals, with the fit statistics."""
+        ci = self.confidence_interval(level)
+        width = max(8, *(len(n) for n in self.names))
+        pct = f"{100 * level:g}%"
+        lines = [
+            f"{'parameter':{width}s} {'estimate':>15s} {'std. error':>12s} {pct + ' interval':>33s}",
+        ]
+        for name, v, s, (lo, hi) in zip(self.names, self.values, self.stderr, ci, strict=True):
+            lines.append(f"{name:{width}s} {v:15.8g} {s:12.4g}   [{lo:14.8g}, {hi:14.8g}]")
+        lines.append(
+            f"rss {self.rss:.6g}, dof {self.dof}, residual std {self.residual_std:.4g}, "
+            f"{'converged' if self.success else 'NOT CONVERGED'} ({self.message}); {self.nfev} evaluations, "
+            f"Jacobian by {self.jacobian_method}, loss {self.loss}, {self.starts} start(s)"
+        )
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        out = {}
+        for f in dataclasses.fields(self):
+            if f.name == "model":
+                continue
+            v = getattr(self, f.name)
+            out[f.name] = np.where(np.isfinite(v), v, np.nan).tolist() if isinstance(v, np.ndarray) else v
+        out["names"] = list(self.names)
+        return out
+
+    def to_json(self) -> str:
+        """JSON text (non-finite numbers as null); :meth:`from_json` reads it back."""
+        return json.dumps(_nulls(self.to_dict()), indent=2)
+
+    @classmethod
+    def from_json(cls, text: str, model: Callable | None = None) -> FitResult:
+        d = json.loads(text)
+        arrays = ("values", "stderr", "covariance", "correlation", "residuals")
+        kwargs = {k: (_array(_nans(v)) if k in arrays else v) for k, v in d.items()}
+        kwargs["names"] = tuple(kwargs["names"])
+        return cls(**kwargs, model=model)
+
+
+def _nulls(obj):
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    if isinstance(obj, list):
+        return [_nulls(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: _nulls(v) for k, v in obj.items()}
+    return obj
+
+
+def _nans(obj):
+    if obj is None:
+        return np.nan
+    if isinstance(obj, list):
+        return [_nans(v) for v in obj]
+    return obj

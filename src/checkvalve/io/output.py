@@ -1,0 +1,48 @@
+"""Writing result files safely: all or nothing, never over an existing file unless asked."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+from checkvalve.errors import OutputExistsError
+
+__all__ = ["write_files"]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_files(targets: Mapping[str | Path, Callable[[Path], None]], overwrite: bool = False) -> list[Path]:
+    """Write several files atomically: each writer fills a temporary file beside its target.
+
+    Every target is checked first (an existing one without ``overwrite`` raises
+    :class:`OutputExistsError` before anything is written); the temporary files are renamed into
+    place only after all writers succeeded, and removed if any failed, so a failure leaves no file.
+    """
+    paths = [Path(t) for t in targets]
+    existing = [str(p) for p in paths if p.exists()]
+    if existing and not overwrite:
+        raise OutputExistsError(f"{', '.join(existing)}: already exist(s) (use --force to overwrite)")
+    temps: list[tuple[Path, Path]] = []
+    try:
+        for path, writer in zip(paths, targets.values(), strict=True):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            # the temporary name keeps the suffix: writers such as matplotlib infer the format from it
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}", dir=path.parent)
+            os.close(fd)
+            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; results get the usual mode
+            temps.append((Path(tmp), path))
+            writer(Path(tmp))
+        for tmp, path in temps:
+            os.replace(tmp, path)
+    finally:
+        for tmp, _ in temps:
+            if tmp.exists():
+                tmp.unlink()
+    return paths

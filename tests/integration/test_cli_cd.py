@@ -1,0 +1,101 @@
+"""``calibrate cd`` end to end."""
+
+import json
+
+import pytest
+
+import checkvalve.estimation.cd as cd_module
+from checkvalve.cli import main
+from checkvalve.estimation.least_squares import fit_curve
+
+from ..conftest import REPO
+
+SHIPPED = REPO / "datasets" / "cd_runs.csv"
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_calibrate_cd_writes_the_results(capsys, tmp_path):
+    out = tmp_path / "cd"
+    code, text, err = run(capsys, "cd", SHIPPED, "--out", out)
+    assert code == 0, err
+    assert "Cd_inf" in text and "opening dependence" in text and "valid for Re" in text
+    assert sorted(p.name for p in out.iterdir()) == ["cd_fit.json", "cd_fit.png", "cd_overlay.toml", "cd_residuals.png"]
+    d = json.loads((out / "cd_fit.json").read_text())
+    assert set(d["parameters"]) == {"Cd_inf", "A", "B", "C"}
+    assert {"value", "stderr", "ci95"} == set(d["parameters"]["B"])
+    for key in ("covariance", "reynolds_range", "n_points", "residual_std", "opening_dependence_p_value", "success"):
+        assert key in d
+    assert d["n_points"] == 56 and d["success"] is True
+    # the overlay reaches the model: the simulation now knows the validity range
+    code, _, err = run(capsys, "simulate", "--params", out / "cd_overlay.toml")
+    assert code == 0 and "above the range of the discharge-coefficient data" in err
+    # an existing result is kept unless --force
+    code, _, err = run(capsys, "cd", SHIPPED, "--out", out)
+    assert code == 2 and "already exist" in err
+    assert run(capsys, "cd", SHIPPED, "--out", out, "--force")[0] == 0
+
+
+def test_json_output_and_robust_loss(capsys, tmp_path):
+    code, text, _ = run(capsys, "cd", SHIPPED, "--out", tmp_path / "r", "--json", "--loss", "soft_l1")
+    assert code == 0 and json.loads(text)["loss"] == "soft_l1"
+
+
+@pytest.mark.parametrize(
+    ("text", "extra", "message"),
+    [
+        (
+            "opening [mm],Q [L/min],pressure_drop [kPa]\n1,2,3\n",
+            [],
+            "missing column(s) flow_rate (columns found: opening, Q, pressure_drop)",
+        ),
+        ("opening,flow_rate [L/min],pressure_drop [kPa]\n1,2,3\n", [], "column 'opening' has no unit"),
+        (
+            "opening [mm],flow_rate [L/min],pressure_drop [kPa]\n1,2,x\n",
+            [],
+            "line 2, column 'pressure_drop': 'x' is not a number",
+        ),
+        ("opening [mm],flow_rate [L/min],pressure_drop [kPa]\n1,0,3\n", [], "0 must be positive (use --drop-invalid"),
+        ("", [], "the file is empty"),
+        (
+            "opening [mm],flow_rate [L/min],pressure_drop [kPa]\n" + "1,2,3\n" * 5,
+            [],
+            "5 points; fitting the 4 coefficients",
+        ),
+        (
+            "opening [mm],flow_rate [L/min],pressure_drop [kPa]\n" + "1,2,3\n" * 8,
+            [],
+            "all points are at one Reynolds number",
+        ),
+        ("x [mm],Q [L/min],dP [kPa]\n1,2,3\n", ["--columns", "flow=Q"], "'flow' is not a column of this table"),
+    ],
+)
+def test_bad_input_exits_2_and_writes_nothing(capsys, tmp_path, text, extra, message):
+    csv = tmp_path / "bench.csv"
+    csv.write_text(text)
+    out = tmp_path / "out"
+    code, _, err = run(capsys, "cd", csv, "--out", out, *extra)
+    assert code == 2
+    assert message in err and err.count("\n") == 1 and str(csv) in err or "--columns" in err
+    assert not out.exists()
+
+
+def test_drop_invalid_skips_rows_with_a_warning(capsys, tmp_path):
+    text = SHIPPED.read_text().replace("x0.25-03,0.25,", "x0.25-03,0.00,")
+    csv = tmp_path / "bench.csv"
+    csv.write_text(text)
+    code, out, err = run(capsys, "cd", csv, "--out", tmp_path / "o", "--drop-invalid")
+    assert code == 0 and "dropped" in err and "must be positive" in out
+
+
+def test_a_fit_that_does_not_converge_exits_1(capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr(cd_module, "fit_curve", lambda *a, **k: fit_curve(*a, **{**k, "max_nfev": 1}))
+    out = tmp_path / "o"
+    code, text, err = run(capsys, "cd", SHIPPED, "--out", out, "--json")
+    assert code == 1 and "did not converge" in err
+    assert json.loads(text)["success"] is False
+    assert not (out / "cd_overlay.toml").exists()  # no overlay from a failed fit
