@@ -91,6 +91,26 @@ def _build_parser() -> argparse.ArgumentParser:
     cd.add_argument("--force", action="store_true", help="overwrite existing result files")
     cd.add_argument("--json", action="store_true", help="print cd_fit.json instead of the table")
 
+    def mc_options(p):
+        p.add_argument("--trials", type=int, metavar="N", help="Monte Carlo trials (default: adaptive, JCGM 101 7.9)")
+        p.add_argument("--seed", type=int, default=0, metavar="S", help="Monte Carlo seed (default 0)")
+        p.add_argument("--force", action="store_true", help="overwrite existing result files")
+        p.add_argument("--json", action="store_true", help="print the result JSON instead of the table")
+
+    ri = sub.add_parser("refractive", help="refractive indices (Eq. 30) with Eq. 31, GUM and Monte Carlo uncertainties")
+    ri.add_argument("toml", metavar="FILE.toml", help="the experiment: [sensor] and [materials.NAME] (paper Table 2)")
+    ri.add_argument("--out", metavar="DIR", help="output folder (default reports/refractive/<file stem>/)")
+    mc_options(ri)
+
+    lts = sub.add_parser("lts", help="LTS actual scale factors (Eqs. 32-41) with their uncertainties")
+    lts.add_argument("toml", metavar="FILE.toml", help="the geometry: [sensor], [indices], [manifolds.NAME] (Table 4)")
+    lts.add_argument(
+        "--indices", metavar="refractive.json", help="take n_oil and n_pmma from a calibrate refractive result"
+    )
+    lts.add_argument("--convert", metavar="TRACES.h5", help="turn a trace file's LTS voltages into positions")
+    lts.add_argument("--out", metavar="DIR", help="output folder (default reports/lts/<file stem>/)")
+    mc_options(lts)
+
     par = sub.add_parser("params", help="print the resolved parameter set (Table 1 plus overlays) as TOML")
     parameter_options(par)
 
@@ -212,6 +232,76 @@ def _cmd_cd(args) -> int:
     return 0
 
 
+def _check_trials(args) -> None:
+    if args.trials is not None and args.trials < 2:
+        raise ParameterError(f"--trials must be at least 2, not {args.trials}")
+
+
+def _pct(x):
+    return "-" if x is None else f"{x:.4g}"
+
+
+def _cmd_refractive(args) -> int:
+    from checkvalve.pipeline import calibrate_refractive
+
+    _check_trials(args)
+    run = calibrate_refractive(args.toml, args.out, args.trials, args.seed, args.force)
+    if args.json:
+        print(json.dumps(run.payload, indent=2))
+    else:
+        print(f"Refractive indices from {args.toml} (Eq. 30); uncertainties: Eq. 31 bound, GUM and Monte Carlo std")
+        print(
+            f"  {'material':16s}{'n':>9s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'MC 95% interval':>20s}"
+            f"{'GUM ok':>8s}{'err [%]':>9s}   {'Table 3: n':>10s}{'Eq.31 [%]':>11s}{'err [%]':>9s}"
+        )
+        for name, d in run.payload["materials"].items():
+            mc, p = d["monte_carlo"], d["paper"]
+            lo, hi = mc["ci95"]
+            print(
+                f"  {name:16s}{d['n']:9.4f}{d['u_eq31_percent']:11.4f}{d['u_gum_percent']:9.4f}{mc['std_percent']:8.4f}"
+                f"   [{lo:.4f}, {hi:.4f}]{'yes' if mc['gum_validated'] else 'no':>8s}{_pct(d['error_percent']):>9s}"
+                f"   {_pct(p.get('paper_n')):>10s}{_pct(p.get('paper_u_eq31_percent')):>11s}"
+                f"{_pct(p.get('paper_error_percent')):>9s}"
+            )
+        print(
+            "  largest share of the GUM variance: "
+            + "; ".join(f"{r.sample.name} {r.gum.dominant()}" for r in run.results)
+        )
+        print("  GUM ok: the GUM interval agrees with the Monte Carlo one within the JCGM 101 8 tolerance (2 digits)")
+    print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
+    return 0
+
+
+def _cmd_lts(args) -> int:
+    from checkvalve.pipeline import calibrate_lts_geometry
+
+    _check_trials(args)
+    run = calibrate_lts_geometry(args.toml, args.out, args.indices, args.trials, args.seed, args.convert, args.force)
+    if args.json:
+        print(json.dumps(run.payload, indent=2))
+    else:
+        source = f"indices from {args.indices}" if args.indices else "indices from the geometry file"
+        print(f"LTS actual scale factors from {args.toml} (Eqs. 32-41; {source})")
+        print(
+            f"  {'manifold':10s}{'C_act [mm/V]':>13s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'GUM ok':>8s}"
+            f"{'linearity [um]':>16s}{'oil gap [mm]':>14s}   {'paper [mm/V]':>12s}{'Eq.31 [%]':>11s}"
+        )
+        for name, d in run.payload["manifolds"].items():
+            mc, p = d["monte_carlo"], d["paper"]
+            print(
+                f"  {name:10s}{d['scale_factor_mm_per_v']:13.4f}{d['u_eq31_percent']:11.4f}{d['u_gum_percent']:9.4f}"
+                f"{mc['std_percent']:8.4f}{'yes' if mc['gum_validated'] else 'no':>8s}{d['linearity_um']:16.4f}"
+                f"{d['oil_gap_mm']:14.3f}   {_pct(p.get('paper_scale_factor')):>12s}"
+                f"{_pct(p.get('paper_u_eq31_percent')):>11s}"
+            )
+        print(
+            "  largest share of the GUM variance: "
+            + "; ".join(f"{r.manifold.name} {r.gum.dominant()}" for r in run.results)
+        )
+    print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
+    return 0
+
+
 def _cmd_params(args) -> int:
     from checkvalve.parameters import load_parameters, to_toml
 
@@ -239,7 +329,14 @@ def _cmd_conditions(args) -> int:
     return 0
 
 
-_COMMANDS = {"simulate": _cmd_simulate, "cd": _cmd_cd, "params": _cmd_params, "conditions": _cmd_conditions}
+_COMMANDS = {
+    "simulate": _cmd_simulate,
+    "cd": _cmd_cd,
+    "refractive": _cmd_refractive,
+    "lts": _cmd_lts,
+    "params": _cmd_params,
+    "conditions": _cmd_conditions,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -17,7 +17,7 @@ from checkvalve.io.output import write_files
 from checkvalve.io.tables import parse_column_mapping
 from checkvalve.parameters import load_parameters, overlay_toml
 
-__all__ = ["CdRun", "calibrate_cd", "CD_FILES"]
+__all__ = ["CdRun", "calibrate_cd", "CD_FILES", "OpticsRun", "calibrate_refractive", "calibrate_lts_geometry"]
 
 
 #: the files a Cd calibration writes into its output folder
@@ -74,3 +74,130 @@ def calibrate_cd(
         writers[out / "cd_overlay.toml"] = lambda p: p.write_text(text)
     files = write_files(writers, overwrite=force)
     return CdRun(result=result, out_dir=out, files=tuple(files))
+
+
+@dataclass(frozen=True)
+class OpticsRun:
+    results: list
+    out_dir: Path
+    files: tuple[Path, ...]
+    payload: dict
+
+
+def _provenance(path: Path, trials, seed) -> dict:
+    import hashlib
+
+    return {
+        "checkvalve": __version__,
+        "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "input": str(path),
+        "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "monte_carlo_trials": trials if trials is not None else "adaptive (JCGM 101 7.9)",
+        "seed": seed,
+    }
+
+
+def calibrate_refractive(
+    toml_path: str | Path,
+    out_dir: str | Path | None = None,
+    trials: int | None = None,
+    seed: int = 0,
+    force: bool = False,
+) -> OpticsRun:
+    """Refractive indices (Eq. 30) with Eq. 31, GUM and Monte Carlo uncertainties; writes ``refractive.json``
+    and ``refractive_budget.png`` into ``out_dir`` (default ``reports/refractive/<file stem>/``)."""
+    from checkvalve.estimation.optics import calibrate_refractive_indices, load_refractive_experiment
+    from checkvalve.report.optics import plot_budgets
+
+    path = Path(toml_path)
+    out = Path(out_dir) if out_dir is not None else Path("reports") / "refractive" / path.stem
+    results = calibrate_refractive_indices(load_refractive_experiment(path), trials, seed)
+    payload = {
+        "materials": {r.sample.name: r.to_dict() for r in results},
+        "provenance": _provenance(path, trials, seed),
+    }
+    budgets = {r.sample.name: [r.eq31, r.gum, r.monte_carlo] for r in results}
+    files = write_files(
+        {
+            out / "refractive.json": lambda p: p.write_text(json.dumps(payload, indent=2)),
+            out / "refractive_budget.png": lambda p: plot_budgets(budgets, p, "Refractive index: uncertainty budget"),
+        },
+        overwrite=force,
+    )
+    return OpticsRun(results, out, tuple(files), payload)
+
+
+def calibrate_lts_geometry(
+    toml_path: str | Path,
+    out_dir: str | Path | None = None,
+    indices: str | Path | None = None,
+    trials: int | None = None,
+    seed: int = 0,
+    convert: str | Path | None = None,
+    force: bool = False,
+) -> OpticsRun:
+    """LTS actual scale factors (Eqs. 32-41) with their uncertainties; writes ``lts.json``,
+    ``lts_calibration.png`` and ``lts_budget.png`` into ``out_dir`` (default ``reports/lts/<file stem>/``).
+
+    ``indices``: a ``refractive.json`` whose oil and acrylic indices replace the file's. ``convert``: a
+    trace file whose ``*_lts_voltage`` channels become ``*_position`` (exact relation) and
+    ``*_position_sigma`` channels, written as ``<trace stem>_positions.h5`` in ``out_dir``.
+    """
+    from checkvalve.estimation.optics import calibrate_lts, load_lts_geometry
+    from checkvalve.report.optics import plot_budgets, plot_lts_calibration
+
+    path = Path(toml_path)
+    out = Path(out_dir) if out_dir is not None else Path("reports") / "lts" / path.stem
+    manifolds, x_act = load_lts_geometry(path, indices)
+    converted = _converted_traces(convert, manifolds) if convert is not None else None
+    results = calibrate_lts(manifolds, x_act, trials, seed)
+    payload = {
+        "manifolds": {r.manifold.name: r.to_dict() for r in results},
+        "provenance": _provenance(path, trials, seed),
+    }
+    if indices is not None:
+        payload["provenance"]["indices"] = str(indices)
+    budgets = {r.manifold.name: [r.eq31, r.gum, r.monte_carlo] for r in results}
+    writers = {
+        out / "lts.json": lambda p: p.write_text(json.dumps(payload, indent=2)),
+        out / "lts_calibration.png": lambda p: plot_lts_calibration(results, p),
+        out / "lts_budget.png": lambda p: plot_budgets(budgets, p, "LTS actual scale factor: uncertainty budget"),
+    }
+    if converted is not None:
+        from checkvalve.io.traces import write_traces
+
+        target = out / f"{Path(convert).stem}_positions.h5"
+        writers[target] = lambda p: write_traces(p, converted, overwrite=True)
+    files = write_files(writers, overwrite=force)
+    return OpticsRun(results, out, tuple(files), payload)
+
+
+def _converted_traces(trace_path, manifolds):
+    """The trace file with positions (and their uncertainty) from its LTS voltage channels."""
+    from dataclasses import replace
+
+    from checkvalve.errors import DatasetError
+    from checkvalve.estimation.optics import positions_from_voltages
+    from checkvalve.io.traces import read_traces
+
+    traces = read_traces(trace_path)
+    by_name = {m.name: m for m in manifolds}
+    channels = dict(traces.channels)
+    done = []
+    for valve in ("inlet", "delivery"):
+        voltage = f"{valve}_lts_voltage"
+        if voltage not in channels:
+            continue
+        if valve not in by_name:
+            raise DatasetError(f"{trace_path}: has {voltage!r} but the geometry has no [manifolds.{valve}]")
+        x, u = positions_from_voltages(channels[voltage], by_name[valve])
+        channels[f"{valve}_position"] = x
+        channels[f"{valve}_position_sigma"] = u
+        done.append(valve)
+    if not done:
+        raise DatasetError(
+            f"{trace_path}: no voltage channel to convert (expected 'inlet_lts_voltage' or 'delivery_lts_voltage')"
+        )
+    attrs = dict(traces.attributes)
+    attrs["positions_from_lts"] = ", ".join(done) + " (exact relation, Eqs. 37-40 inverted)"
+    return replace(traces, channels=channels, attributes=attrs)

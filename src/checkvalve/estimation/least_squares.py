@@ -4,7 +4,7 @@ Method
 ------
 The weighted residuals ``r = (model(x, p) - y) / sigma`` are minimised by scipy's MINPACK
 Levenberg-Marquardt (``lm``) without bounds and with the linear loss, else by its trust-region
-reflective solver (``trf``), always with the exact Jacobian of :mod:`checkvalve.estimation.derivatives`,
+reflective solver (``trf``), always with the exact Jacobian of :mod:`checkvalve.derivatives`,
 parameter scaling from the Jacobian and tolerances at machine precision. A second run without the
 Jacobian scaling starts from the same point and the lower cost is kept: the two take different
 paths, and one escapes where the other stalls. Each run ends with a
@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from checkvalve.estimation.derivatives import build_evaluator
+from checkvalve.derivatives import build_evaluator
 from checkvalve.estimation.result import FitResult
 
 __all__ = ["fit_curve", "LOSSES", "spread_starts"]
@@ -156,7 +156,7 @@ def fit_curve(
     Parameters
     ----------
     model : ``model(x, p) -> array of len(y)``, written with numpy functions (see
-        :mod:`checkvalve.estimation.derivatives` for how its Jacobian is obtained).
+        :mod:`checkvalve.derivatives` for how its Jacobian is obtained).
     x : data, 1-D, or 2-D with one row per point and one column per predictor.
     y : observations, 1-D.
     p0 : starting values.

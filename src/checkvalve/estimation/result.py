@@ -86,7 +86,7 @@ class FitResult:
         """
         if self.model is None:
             raise ValueError("this FitResult has no model (pass model= to from_json to predict)")
-        from checkvalve.estimation.derivatives import build_evaluator
+        from checkvalve.derivatives import build_evaluator
 
         x_new = np.asarray(x_new, dtype=float)
         n = x_new.shape[0] if x_new.ndim else 1

@@ -19,6 +19,8 @@ inlet_lts_voltage      V        optional; raw LTS output (a valve needs a positi
 delivery_lts_voltage   V        optional
 inlet_flow             m^3/s    optional (simulated files): valve flow, Eq. (23)
 delivery_flow          m^3/s    optional (simulated files): valve flow, Eq. (24)
+inlet_position_sigma   m        optional: standard uncertainty of inlet_position (from calibrate lts)
+delivery_position_sigma m       optional: standard uncertainty of delivery_position
 =====================  =======  ==========================================================
 
 Root attributes: ``pump_speed_rpm`` (float), ``source`` (``"simulated"`` or ``"measured"``) and, in
@@ -59,6 +61,8 @@ OPTIONAL_CHANNELS = {
     "delivery_lts_voltage": "V",
     "inlet_flow": "m^3/s",
     "delivery_flow": "m^3/s",
+    "inlet_position_sigma": "m",
+    "delivery_position_sigma": "m",
 }
 SOURCES = ("simulated", "measured")
 MIN_SAMPLES = 10

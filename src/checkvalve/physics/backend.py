@@ -19,6 +19,8 @@ __all__ = [
     "log",
     "sin",
     "cos",
+    "tan",
+    "atan",
     "tanh",
     "fabs",
     "fmax",
@@ -51,6 +53,8 @@ expm1 = _unary(np.expm1, ca.expm1)
 log = _unary(np.log, ca.log)
 sin = _unary(np.sin, ca.sin)
 cos = _unary(np.cos, ca.cos)
+tan = _unary(np.tan, ca.tan)
+atan = _unary(np.arctan, ca.atan)
 tanh = _unary(np.tanh, ca.tanh)
 fabs = _unary(np.abs, ca.fabs)
 

@@ -8,6 +8,7 @@ import numpy as np
 
 from checkvalve.estimation.cd import CdFit, opening_groups, wu_model
 from checkvalve.physics.orifice import wu_discharge_coefficient
+from checkvalve.report.figures import pyplot
 
 __all__ = ["plot_cd_fit", "plot_cd_residuals", "EQ28"]
 
@@ -15,18 +16,9 @@ __all__ = ["plot_cd_fit", "plot_cd_residuals", "EQ28"]
 EQ28 = (0.7864, -0.8738, 0.1058, 0.9505)
 
 
-def _figure():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_cd_fit(result: CdFit, path: str | Path) -> Path:
     """Cd against Re: points by opening, the fit with 95 % confidence and prediction bands, Eq. 28."""
-    plt = _figure()
+    plt = pyplot()
     lo, hi = result.reynolds_range
     re = np.linspace(0.0, hi * 1.15, 300)
     pred = result.fit.predict(re, 0.95)
@@ -69,7 +61,7 @@ def plot_cd_fit(result: CdFit, path: str | Path) -> Path:
 
 def plot_cd_residuals(result: CdFit, path: str | Path) -> Path:
     """Normalised residuals ``(Cd - fit) / sigma`` against Re, by opening."""
-    plt = _figure()
+    plt = pyplot()
     z = (result.cd - wu_model(result.reynolds, result.fit.values)) / result.cd_sigma
     fig, ax = plt.subplots(figsize=(7.5, 3.5))
     for g in opening_groups(result.opening):

@@ -1,0 +1,102 @@
+"""Uncertain quantities in TOML: ``{ value, tolerance | std, unit, distribution }`` -> UncertainInput (SI).
+
+``tolerance`` is a +- bound in the entry's unit (rectangular unless ``distribution`` says otherwise),
+``std`` a standard uncertainty (normal by default); a bare number is exact. Every problem is a
+one-line :class:`~checkvalve.errors.DatasetError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from checkvalve import units
+from checkvalve.errors import DatasetError
+from checkvalve.uncertainty import DISTRIBUTIONS, UncertainInput
+
+__all__ = ["read_toml_document", "uncertain_entry", "table"]
+
+_FIELDS = {"value", "tolerance", "std", "unit", "distribution", "source"}
+
+
+def read_toml_document(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise DatasetError(f"{path}: not valid TOML ({exc})") from None
+
+
+def table(doc: dict, key: str, where: str) -> dict:
+    """The sub-table at dotted ``key`` (e.g. ``"manifolds.inlet"``); missing is an error naming it."""
+    node: Any = doc
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise DatasetError(f"{where}: missing table [{key}]")
+        node = node[part]
+    if not isinstance(node, dict):
+        raise DatasetError(f"{where}: [{key}] must be a table")
+    return node
+
+
+def uncertain_entry(
+    section: dict, name: str, key: str, where: str, unit: str, label: str | None = None
+) -> UncertainInput:
+    """Read ``section[name]`` as an uncertain quantity with the dimension of ``unit``, converted to SI.
+
+    ``key`` is the entry's full dotted name for messages; ``label`` the input's name (default ``name``).
+    """
+    if name not in section:
+        raise DatasetError(f"{where}: missing key {key!r}")
+    node = section[name]
+    if isinstance(node, bool) or not isinstance(node, (int, float, dict)):
+        raise DatasetError(f"{where}: {key} must be a number or a table {{ value, tolerance, unit }}, not {node!r}")
+    if not isinstance(node, dict):
+        node = {"value": node}
+    unknown = set(node) - _FIELDS
+    if unknown:
+        raise DatasetError(
+            f"{where}: {key} has unknown field(s) {', '.join(sorted(unknown))} (allowed: {', '.join(sorted(_FIELDS))})"
+        )
+    if "value" not in node:
+        raise DatasetError(f"{where}: missing key '{key}.value'")
+    if "unit" not in node and not units.compatible("1", unit):
+        raise DatasetError(
+            f'{where}: {key} has no unit (write e.g. {key.split(".")[-1]} = {{ value = ..., unit = "mm" }})'
+        )
+    given_unit = node.get("unit", "1")
+    try:
+        ok = units.compatible(given_unit, unit)
+    except units.UnitError:
+        raise DatasetError(f"{where}: {key} has unknown unit {given_unit!r}") from None
+    if not ok:
+        raise DatasetError(f"{where}: {key} is in {given_unit!r}, which is not convertible to {unit!r}")
+    numbers = {}
+    for field in ("value", "tolerance", "std"):
+        if field in node:
+            v = node[field]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise DatasetError(f"{where}: {key}.{field} must be a number, not {v!r}")
+            numbers[field] = float(v)
+    for field in ("tolerance", "std"):
+        if field in numbers and numbers[field] < 0:
+            raise DatasetError(f"{where}: {key}.{field} = {numbers[field]:g} must not be negative")
+    dist = node.get("distribution")
+    if dist is not None and dist not in DISTRIBUTIONS[:-1]:
+        raise DatasetError(f"{where}: {key}.distribution {dist!r} is not one of {', '.join(DISTRIBUTIONS[:-1])}")
+    scale = units.to_si(1.0, given_unit)
+    try:
+        return UncertainInput(
+            name=label or name,
+            value=units.to_si(numbers["value"], given_unit),
+            tolerance=numbers["tolerance"] * scale if "tolerance" in numbers else None,
+            std=numbers["std"] * scale if "std" in numbers else None,
+            distribution=dist,
+            unit=unit,
+        )
+    except ValueError as exc:
+        raise DatasetError(f"{where}: {key}: {exc}") from None

@@ -1,0 +1,142 @@
+"""Uncertain inputs: a value with a tolerance or a standard uncertainty and a distribution.
+
+- ``tolerance`` is a +- bound, as in the paper's tables. Without ``std`` it is the half-width of a
+  rectangular distribution (standard uncertainty ``tolerance / sqrt(3)``, GUM 4.3.7), or of a
+  triangular one (``tolerance / sqrt(6)``).
+- ``std`` is a standard uncertainty; its default distribution is normal.
+- Both may be given (e.g. an index measured with a bound and a GUM uncertainty): Eq. (31) then moves
+  the input by ``tolerance`` and GUM and Monte Carlo use ``std``.
+- ``distribution="given"`` takes a ``sampler(rng, n)`` that draws the input's samples (``std``
+  required for GUM).
+
+Inputs with neither, or zero, are exact.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+__all__ = ["UncertainInput", "DISTRIBUTIONS", "sample_inputs"]
+
+DISTRIBUTIONS = ("rectangular", "normal", "triangular", "given")
+
+
+@dataclass(frozen=True)
+class UncertainInput:
+    """One named input quantity (see the module docstring)."""
+
+    name: str
+    value: float
+    tolerance: float | None = None
+    std: float | None = None
+    distribution: str | None = None
+    unit: str = ""
+    sampler: Callable[[np.random.Generator, int], np.ndarray] | None = None
+
+    def __post_init__(self):
+        if not math.isfinite(self.value):
+            raise ValueError(f"input {self.name!r}: the value must be finite, not {self.value}")
+        for label, v in (("tolerance", self.tolerance), ("std", self.std)):
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"input {self.name!r}: the {label} must be zero or positive, not {v}")
+        if self.distribution is not None and self.distribution not in DISTRIBUTIONS:
+            raise ValueError(
+                f"input {self.name!r}: distribution {self.distribution!r} is not one of {', '.join(DISTRIBUTIONS)}"
+            )
+        if self.kind == "given" and (self.sampler is None or self.std is None):
+            raise ValueError(f"input {self.name!r}: a 'given' distribution needs a sampler and a std")
+        if self.kind == "normal" and self.std is None and self.tolerance:
+            raise ValueError(f"input {self.name!r}: a normal distribution needs a std, not only a tolerance")
+
+    @property
+    def kind(self) -> str:
+        """The distribution in use: as given, else normal with a std, else rectangular."""
+        if self.distribution is not None:
+            return self.distribution
+        return "normal" if self.std is not None else "rectangular"
+
+    @property
+    def standard_uncertainty(self) -> float:
+        """``u(x)``: ``std``, else the tolerance over sqrt(3) (rectangular) or sqrt(6) (triangular)."""
+        if self.std is not None:
+            return float(self.std)
+        if not self.tolerance:
+            return 0.0
+        return float(self.tolerance) / (math.sqrt(6.0) if self.kind == "triangular" else math.sqrt(3.0))
+
+    @property
+    def eq31_step(self) -> float:
+        """How far Eq. (31) moves the input: its tolerance, else its standard uncertainty."""
+        return float(self.tolerance) if self.tolerance is not None else self.standard_uncertainty
+
+    @property
+    def half_width(self) -> float:
+        """Half-width of the rectangular or triangular distribution."""
+        if self.tolerance is not None and self.std is None:
+            return float(self.tolerance)
+        return self.standard_uncertainty * (math.sqrt(6.0) if self.kind == "triangular" else math.sqrt(3.0))
+
+    def quantile(self, u: np.ndarray) -> np.ndarray:
+        """The inverse distribution function at probabilities ``u`` (for correlated sampling)."""
+        kind = self.kind
+        if self.standard_uncertainty == 0.0:
+            return np.full(np.shape(u), self.value)
+        if kind == "normal":
+            return self.value + self.standard_uncertainty * stats.norm.ppf(u)
+        a = self.half_width
+        if kind == "rectangular":
+            return self.value + a * (2.0 * u - 1.0)
+        if kind == "triangular":
+            return self.value + a * np.where(u < 0.5, np.sqrt(2.0 * u) - 1.0, 1.0 - np.sqrt(2.0 * (1.0 - u)))
+        raise ValueError(f"input {self.name!r}: a 'given' distribution cannot be correlated")
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` independent draws."""
+        if self.standard_uncertainty == 0.0 and self.kind != "given":
+            return np.full(n, self.value)
+        kind = self.kind
+        if kind == "normal":
+            return rng.normal(self.value, self.standard_uncertainty, n)
+        if kind == "rectangular":
+            a = self.half_width
+            return rng.uniform(self.value - a, self.value + a, n)
+        if kind == "triangular":
+            a = self.half_width
+            return rng.triangular(self.value - a, self.value, self.value + a, n)
+        return np.asarray(self.sampler(rng, n), dtype=float).reshape(n)
+
+
+def sample_inputs(
+    inputs: list[UncertainInput], rng: np.random.Generator, n: int, correlation: np.ndarray | None
+) -> dict[str, np.ndarray]:
+    """``n`` joint draws of every input.
+
+    Independent inputs are drawn directly. Correlated ones (non-zero off-diagonal ``correlation``)
+    through a Gaussian copula: normal scores with that correlation, mapped through each input's
+    quantile function. For normal inputs this is the multivariate normal of JCGM 101 6.4.8 exactly;
+    for others the correlation holds for the normal scores (Pearson correlation of uniform marginals
+    is ``6/pi asin(r/2)``, within 0.02 of ``r``).
+    """
+    out = {}
+    if correlation is None:
+        correlated = np.zeros(len(inputs), dtype=bool)
+    else:
+        off = np.abs(correlation - np.eye(len(inputs))) > 0
+        correlated = off.any(axis=1)
+    idx = np.nonzero(correlated)[0]
+    if idx.size:
+        R = correlation[np.ix_(idx, idx)]
+        L = np.linalg.cholesky(R)
+        z = rng.standard_normal((n, idx.size)) @ L.T
+        u = stats.norm.cdf(z)
+        for j, i in enumerate(idx):
+            out[inputs[i].name] = inputs[i].quantile(u[:, j])
+    for i, inp in enumerate(inputs):
+        if not correlated[i]:
+            out[inp.name] = inp.sample(rng, n)
+    return out
