@@ -71,11 +71,19 @@ def spring_force(x, k_spring, x_preload):
     return -k_spring * (x + x_preload)  # Eq. (14)
 
 
-def _switch(indicator, width):
-    """Heaviside of ``indicator``: exact for ``width == 0``, else a tanh step of that width [m]."""
+def _penetration(depth, width):
+    """``max(depth, 0)`` and the contact indicator, exact for ``width == 0``.
+
+    With ``width > 0`` both are blended over the first ``width`` of penetration so that the force is
+    continuously differentiable (C1): the penetration is ``depth^2 / (2 width)`` and the indicator
+    ``s^2 (3 - 2 s)`` with ``s = depth / width`` there, and exact (``depth - width/2`` and 1) beyond.
+    Outside contact (``depth <= 0``) both are exactly zero, so no force acts on a free disc.
+    """
     if width == 0.0:
-        return bk.if_else(indicator > 0, 1.0, 0.0)
-    return bk.smooth_step(indicator, width)
+        return bk.fmax(depth, 0.0), bk.if_else(depth > 0, 1.0, 0.0)
+    s = bk.fmin(bk.fmax(depth / width, 0.0), 1.0)
+    pen = bk.if_else(depth >= width, depth - 0.5 * width, 0.5 * width * s * s)
+    return pen, s * s * (3.0 - 2.0 * s)
 
 
 def contact_force(x, v, k_seat, c_seat, k_stop, c_stop, x_stop, law="kelvin_voigt", width=0.0):
@@ -84,8 +92,10 @@ def contact_force(x, v, k_seat, c_seat, k_stop, c_stop, x_stop, law="kelvin_voig
     ``-k_seat x - c_seat v`` for ``x < 0``, zero in between, ``-k_stop (x - x_stop) - c_stop v`` for
     ``x > x_stop``. The elastic parts are written ``-k_seat min(x, 0)`` and
     ``-k_stop max(x - x_stop, 0)``, which are continuous; the damping parts switch on at contact and
-    are the only discontinuity of Eq. (15). ``width`` [m] replaces that switch by a tanh step of the
-    given width (``0`` keeps Eq. 15's hard switch); it is a build-time option, not a parameter.
+    are the only discontinuity of Eq. (15). ``width`` [m] > 0 blends both over the first ``width`` of
+    penetration into a continuously differentiable force (exact beyond it, zero outside contact; see
+    :func:`_penetration`), which Newton-based estimators need; ``0`` keeps Eq. (15) as printed. It is a
+    build-time option, not a parameter.
 
     ``law = "kelvin_voigt"`` is Eq. (15) as printed: while the disc leaves a soft seat the damper
     pulls it back. ``law = "unilateral"`` clips the seat force at zero from below and the stop force
@@ -93,8 +103,10 @@ def contact_force(x, v, k_seat, c_seat, k_stop, c_stop, x_stop, law="kelvin_voig
     """
     if law not in CONTACT_LAWS:
         raise ValueError(f"contact law {law!r} is not one of {', '.join(CONTACT_LAWS)}")
-    seat = -k_seat * bk.fmin(x, 0.0) - c_seat * v * _switch(-x, width)  # Eq. (15), x < 0
-    stop = -k_stop * bk.fmax(x - x_stop, 0.0) - c_stop * v * _switch(x - x_stop, width)  # x > x_stop
+    seat_pen, seat_on = _penetration(-x, width)
+    stop_pen, stop_on = _penetration(x - x_stop, width)
+    seat = k_seat * seat_pen - c_seat * v * seat_on  # Eq. (15), x < 0
+    stop = -k_stop * stop_pen - c_stop * v * stop_on  # Eq. (15), x > x_stop
     if law == "unilateral":
         seat = bk.fmax(seat, 0.0)
         stop = bk.fmin(stop, 0.0)

@@ -26,6 +26,7 @@ __all__ = ["RevolutionIntegrator", "Revolution"]
 log = logging.getLogger(__name__)
 
 _FAILURE_SEGMENTS = 720  # half-degree steps when locating a failure
+_RETRY_SEGMENTS = 36  # restarted 10-degree integrations when a whole revolution fails
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,7 @@ class RevolutionIntegrator:
         )
         self._sensitivity: dict[tuple[int, ...], ca.Function] = {}
         self._grids: dict[int, ca.Function] = {}
+        self._segments: dict[int, ca.Function] = {}
 
     # ------------------------------------------------------------------------------------------
     def _sensitivity_function(self, states: tuple[int, ...], with_vo: bool) -> ca.Function:
@@ -130,7 +132,8 @@ class RevolutionIntegrator:
         try:
             res = self._step(x0=np.append(z0 / STATE_SCALE, 0.0), p=p)
         except RuntimeError:
-            raise self._locate_failure(z0, p) from None
+            rev = self._segmented(z0, p, _RETRY_SEGMENTS)
+            return rev.z[-1], rev.q[-1]
         return np.asarray(res["xf"]).ravel()[:6] * STATE_SCALE, np.asarray(res["qf"]).ravel()
 
     def revolution(self, z0: np.ndarray, p: np.ndarray, n_points: int | None = None) -> Revolution:
@@ -139,7 +142,7 @@ class RevolutionIntegrator:
         try:
             res = self._grid(n)(x0=np.append(z0 / STATE_SCALE, 0.0), p=p)
         except RuntimeError:
-            raise self._locate_failure(z0, p) from None
+            return self._segmented(z0, p, n)
         xs = np.asarray(res["xf"])[:6, :].T * STATE_SCALE
         q = np.asarray(res["qf"]).T
         z = np.vstack([z0, xs])
@@ -201,6 +204,32 @@ class RevolutionIntegrator:
         return out
 
     # ------------------------------------------------------------------------------------------
+    def _segmented(self, z0: np.ndarray, p: np.ndarray, n: int) -> Revolution:
+        """The revolution as ``n`` separately started integrations (the retry after a failed run).
+
+        CVODES can fail its error test repeatedly at a contact event over a whole revolution and pass
+        the same point when restarted just before it; a failure that persists is located and raised.
+        """
+        if n not in self._segments:
+            self._segments[n] = ca.integrator("segment", "cvodes", self.dae, 0.0, 1.0 / n, self._opts)
+        seg = self._segments[n]
+        x = np.append(z0 / STATE_SCALE, 0.0)
+        zs, qs = [np.asarray(z0, dtype=float)], [np.zeros(len(self.model.quadrature_names))]
+        steps = 0
+        for _ in range(n):
+            try:
+                res = seg(x0=x, p=p)
+            except RuntimeError:
+                raise self._locate_failure(z0, p) from None
+            steps += int(seg.stats()["nsteps"])
+            if steps > self.settings.max_num_steps:  # the step limit holds for the revolution as a whole
+                raise self._locate_failure(z0, p)
+            x = np.asarray(res["xf"]).ravel()
+            zs.append(x[:6] * STATE_SCALE)
+            qs.append(qs[-1] + np.asarray(res["qf"]).ravel())
+        log.debug("revolution integrated in %d restarted segments", n)
+        return Revolution(tau=np.linspace(0.0, 1.0, n + 1), z=np.array(zs), q=np.array(qs))
+
     def _locate_failure(self, z0: np.ndarray, p: np.ndarray, revolution: int | None = None) -> SolverError:
         """Re-run the revolution in half-degree segments to name the crank angle where it fails.
 
@@ -230,6 +259,8 @@ class RevolutionIntegrator:
                 reason = limit
                 break
             x = x_next
+        else:
+            reason = "failed over the whole run although every half-degree segment passes (at the end)"
         where = f"crank angle {360.0 * x[6]:.1f} deg after top dead centre"
         if revolution is not None:
             where += f" of revolution {revolution + 1}"

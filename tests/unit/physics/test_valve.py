@@ -52,11 +52,19 @@ def test_unilateral_contact_only_pushes():
     assert valve.contact_force(-1e-5, 1.0, k, c, 1e9, 1e4, x_stop, "unilateral") == 0
 
 
-def test_smooth_contact_switch_approaches_the_hard_one():
-    for x in (-1e-6, 1e-6):
+def test_smoothed_contact_is_exact_beyond_its_width_and_zero_outside():
+    w = 1e-8
+    for x in (-1e-6, 1e-6, 5e-4, 1e-3 + 1e-6):
         hard = valve.contact_force(x, -0.5, 1e9, 1e4, 1e9, 1e4, 1e-3)
-        smooth = valve.contact_force(x, -0.5, 1e9, 1e4, 1e9, 1e4, 1e-3, width=1e-8)
-        assert smooth == pytest.approx(hard, abs=1e-40 + 1e-12 * abs(hard))
+        smooth = valve.contact_force(x, -0.5, 1e9, 1e4, 1e9, 1e4, 1e-3, width=w)
+        # beyond the width only the elastic offset k w / 2 remains; a free disc feels nothing
+        assert smooth == pytest.approx(hard, abs=1e9 * w / 2 * 1.000001)
+    assert valve.contact_force(5e-4, 2.0, 1e9, 1e4, 1e9, 1e4, 1e-3, width=w) == 0.0
+    # continuously differentiable through the contact onset
+    x = np.linspace(-2 * w, w, 3001)
+    F = valve.contact_force(x, 0.0, 1e9, 1e4, 1e9, 1e4, 1e-3, width=w)
+    dF = np.diff(F) / np.diff(x)
+    assert np.max(np.abs(np.diff(dF))) < 1e-2 * 1e9
 
 
 def test_unknown_contact_law_is_rejected():

@@ -76,10 +76,13 @@ def test_tightening_the_tolerances_100x_changes_delivery_by_less_than_0_01_perce
     assert abs(tight.metrics["delivery_m3"] / baseline.metrics["delivery_m3"] - 1) < 1e-4
 
 
-@pytest.mark.parametrize("sets", [["model.contact_width=1e-9"], ["model.contact_width=1e-8"], ["model.dp_width=10"]])
+@pytest.mark.parametrize(
+    "sets",
+    [["model.contact_width=1e-9"], ["model.contact_width=1e-8"], ["model.contact_width=1e-7"], ["model.dp_width=10"]],
+)
 def test_results_do_not_depend_on_the_regularisation_widths(baseline, sets):
     other = PumpSimulator(load_parameters(sets=sets)).steady_state(baseline.condition)
-    # the widths (1-10 nm against a 0.5 um seat deflection; 10 Pa against kPa drops) change the
+    # the widths (1-100 nm against a 0.5 um seat deflection; 10 Pa against kPa drops) change the
     # delivery by less than 2e-5 and the valve timing by less than 0.05 degree
     assert other.metrics["delivery_m3"] == pytest.approx(baseline.metrics["delivery_m3"], rel=2e-5)
     for v in ("inlet", "delivery"):
