@@ -111,6 +111,31 @@ def _build_parser() -> argparse.ArgumentParser:
     lts.add_argument("--out", metavar="DIR", help="output folder (default reports/lts/<file stem>/)")
     mc_options(lts)
 
+    ct = sub.add_parser("contact", help="seat and stop stiffness and damping from valve-position traces")
+    ct.add_argument("traces", nargs="+", metavar="TRACES.h5", help="trace files (fitted jointly)")
+    ct.add_argument("--valve", required=True, choices=("inlet", "delivery"))
+    ct.add_argument(
+        "--free",
+        metavar="NAME,...",
+        help="free parameters (default k_seat,c_seat,k_stop,c_stop; also x_preload, mass, offset, delay)",
+    )
+    parameter_options(ct)
+    ct.add_argument(
+        "--lts", metavar="FILE", help="convert LTS voltages exactly: a calibrate lts result (lts.json) or geometry TOML"
+    )
+    ct.add_argument("--scale-factor", type=float, metavar="MM_PER_V", help="convert LTS voltages linearly (Eq. 41)")
+    ct.add_argument(
+        "--revolutions", metavar="LIST", help="complete revolutions to use, 0-based, e.g. 0,1 or 0-2 (default all)"
+    )
+    ct.add_argument("--phase-average", action="store_true", help="average the revolutions at equal crank angle first")
+    ct.add_argument(
+        "--phases", choices=("firm", "position", "all"), default="firm", help="which samples are fitted (default firm)"
+    )
+    ct.add_argument("--no-profiles", action="store_true", help="skip the profile likelihoods")
+    ct.add_argument("--out", metavar="DIR", help="output folder (default reports/contact/<valve>/)")
+    ct.add_argument("--force", action="store_true", help="overwrite existing result files")
+    ct.add_argument("--json", action="store_true", help="print contact_fit.json instead of the table")
+
     par = sub.add_parser("params", help="print the resolved parameter set (Table 1 plus overlays) as TOML")
     parameter_options(par)
 
@@ -302,6 +327,80 @@ def _cmd_lts(args) -> int:
     return 0
 
 
+def _revolution_list(text: str | None) -> tuple[int, ...] | None:
+    if not text:
+        return None
+    out = []
+    try:
+        for part in text.split(","):
+            a, sep, b = part.partition("-")
+            out += list(range(int(a), int(b) + 1)) if sep else [int(a)]
+    except ValueError:
+        raise ParameterError(f"--revolutions {text!r}: expected indices like 0,1 or 0-2") from None
+    return tuple(out)
+
+
+def _cmd_contact(args) -> int:
+    from checkvalve.estimation.contact import ContactSettings
+    from checkvalve.pipeline import calibrate_contact
+
+    param_sets, condition_sets, solver_sets = _split_sets(args.set)
+    if condition_sets or solver_sets:
+        raise ParameterError("calibrate contact takes parameter keys only (no condition.* or solver.*)")
+    if args.scale_factor is not None and not args.scale_factor > 0:
+        raise ParameterError(f"--scale-factor must be positive, not {args.scale_factor}")
+    settings = ContactSettings(
+        revolutions=_revolution_list(args.revolutions), phase_average=args.phase_average, phases=args.phases
+    )
+    free = [f.strip() for f in args.free.split(",")] if args.free else None
+    run = calibrate_contact(
+        args.traces,
+        args.valve,
+        free,
+        overlays=args.params,
+        sets=param_sets,
+        out_dir=args.out,
+        lts=args.lts,
+        scale_factor=args.scale_factor * 1e-3 if args.scale_factor else None,
+        settings=settings,
+        profiles=not args.no_profiles,
+        force=args.force,
+        progress=lambda m: print(f"  {m}", file=sys.stderr),
+    )
+    fit = run.result
+    if args.json:
+        print(json.dumps(fit.to_dict(), indent=2))
+    else:
+        print(
+            f"{args.valve} valve contact fit: {len(fit.experiments)} file(s), "
+            f"{fit.n_windows} window(s) of firm contact, "
+            f"{fit.n_samples} samples, IPOPT {fit.status} in {fit.iterations} iterations, {fit.wall_time:.1f} s"
+        )
+        for e in fit.experiments:
+            print(
+                f"  {e.source}: {e.crank.rpm:.2f} rpm (crank fit residual {e.crank.residual_rms * 1e6:.2f} um), "
+                f"{e.revolutions} revolution(s){' averaged' if e.averaged else ''}, noise {e.sigma_x * 1e6:.2f} um / "
+                f"{e.sigma_dP / 1e3:.2f} kPa, windows: "
+                + ", ".join(f"{w.contact} {w.intervals + 1}" for w in e.windows)
+            )
+        print(f"\n  {'parameter':10s}{'value':>13s}{'std. error':>12s}{'95% profile interval':>31s}  verdict")
+        for p in fit.parameters:
+            lo, hi = p.ci95_profile
+            ci = f"[{'-' if lo is None else f'{lo:.4g}'}, {'-' if hi is None else f'{hi:.4g}'}]"
+            print(
+                f"  {p.name:10s}{p.value:13.5g}{p.stderr:12.3g}{ci:>31s}  {p.identifiability}"
+                + (f" (bound {p.bound:.4g})" if p.bound is not None else "")
+                + f"  [{p.unit}]"
+            )
+            if p.note:
+                print(f"  {'':10s}{p.note}")
+        print(f"\n  rms residual {fit.rms_residual * 1e6:.2f} um, reduced chi-square {fit.chi2_reduced:.3f}")
+        for a, b, r in fit.correlated_pairs:
+            print(f"  strongly correlated: {a} and {b} ({r:+.3f})")
+    print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
+    return 0
+
+
 def _cmd_params(args) -> int:
     from checkvalve.parameters import load_parameters, to_toml
 
@@ -334,6 +433,7 @@ _COMMANDS = {
     "cd": _cmd_cd,
     "refractive": _cmd_refractive,
     "lts": _cmd_lts,
+    "contact": _cmd_contact,
     "params": _cmd_params,
     "conditions": _cmd_conditions,
 }

@@ -17,7 +17,16 @@ from checkvalve.io.output import write_files
 from checkvalve.io.tables import parse_column_mapping
 from checkvalve.parameters import load_parameters, overlay_toml
 
-__all__ = ["CdRun", "calibrate_cd", "CD_FILES", "OpticsRun", "calibrate_refractive", "calibrate_lts_geometry"]
+__all__ = [
+    "CdRun",
+    "calibrate_cd",
+    "CD_FILES",
+    "OpticsRun",
+    "calibrate_refractive",
+    "calibrate_lts_geometry",
+    "ContactRun",
+    "calibrate_contact",
+]
 
 
 #: the files a Cd calibration writes into its output folder
@@ -201,3 +210,92 @@ def _converted_traces(trace_path, manifolds):
     attrs = dict(traces.attributes)
     attrs["positions_from_lts"] = ", ".join(done) + " (exact relation, Eqs. 37-40 inverted)"
     return replace(traces, channels=channels, attributes=attrs)
+
+
+@dataclass(frozen=True)
+class ContactRun:
+    result: object
+    out_dir: Path
+    files: tuple[Path, ...]
+
+
+def calibrate_contact(
+    trace_paths: Sequence[str | Path],
+    valve: str,
+    free: Sequence[str] | None = None,
+    overlays: Sequence[str | Path] = (),
+    sets: Sequence[str] = (),
+    out_dir: str | Path | None = None,
+    lts: str | Path | None = None,
+    scale_factor: float | None = None,
+    settings=None,
+    profiles: bool = True,
+    force: bool = False,
+    progress=None,
+) -> ContactRun:
+    """Fit the seat and stop parameters of one valve to one or more trace files; write the results.
+
+    Written into ``out_dir`` (default ``reports/contact/<valve>/``), all or nothing, after a successful
+    fit only: ``contact_fit.json``, ``contact_overlay.toml`` (the parameters the data determine at
+    least on one side; loadable by ``calibrate simulate --params``), ``contact_positions.png``,
+    ``contact_residuals.png`` and, with profiles, ``contact_profiles.png``.
+    """
+    from checkvalve.estimation.contact import (
+        DEFAULT_FREE,
+        FREE_PARAMETERS,
+        ContactSettings,
+        fit_contact,
+        prepare_experiment,
+    )
+    from checkvalve.io.traces import read_traces
+    from checkvalve.report.contact import plot_contact_positions, plot_contact_residuals, plot_profiles
+
+    settings = settings or ContactSettings()
+    free = tuple(free) if free else DEFAULT_FREE
+    pset = load_parameters(overlays=overlays, sets=sets)
+    manifold = None
+    if lts is not None:
+        from checkvalve.errors import DatasetError
+        from checkvalve.estimation.optics import load_lts_manifolds
+
+        manifolds = load_lts_manifolds(lts)
+        if valve not in manifolds:
+            raise DatasetError(f"{lts}: no manifold {valve!r} (manifolds: {', '.join(manifolds)})")
+        manifold = manifolds[valve]
+    experiments = [
+        prepare_experiment(read_traces(p), valve, pset, settings, str(p), manifold, scale_factor) for p in trace_paths
+    ]
+    result = fit_contact(experiments, pset, valve, free, settings, profiles=profiles, progress=progress)
+    out = Path(out_dir) if out_dir is not None else Path("reports") / "contact" / valve
+    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    payload = result.to_dict()
+    payload["provenance"] = {
+        "checkvalve": __version__,
+        "created": stamp,
+        "traces": [str(p) for p in trace_paths],
+        "lts": str(lts) if lts else None,
+        "scale_factor_mm_per_v": scale_factor * 1e3 if scale_factor else None,
+        "settings": {k: v for k, v in vars(settings).items()},
+    }
+    keep = {
+        p.name: p for p in result.parameters if p.identifiability != "not_identifiable" and FREE_PARAMETERS[p.name][1]
+    }
+    values = {FREE_PARAMETERS[n][1].format(v=valve): p.value for n, p in keep.items()}
+    writers = {
+        out / "contact_fit.json": lambda p: p.write_text(json.dumps(payload, indent=2)),
+        out / "contact_positions.png": lambda p: plot_contact_positions(result, p),
+        out / "contact_residuals.png": lambda p: plot_contact_residuals(result, p),
+    }
+    if profiles:
+        writers[out / "contact_profiles.png"] = lambda p: plot_profiles(result, p)
+    if values:
+        skipped = [p.name for p in result.parameters if p.name not in keep]
+        text = overlay_toml(
+            values,
+            source=f"calibrate contact {valve} ({len(trace_paths)} file(s), {stamp})",
+            header=f"Contact parameters of the {valve} valve fitted by checkvalve {__version__}\n"
+            + (f"Not written (not identifiable or not a model parameter): {', '.join(skipped)}" if skipped else ""),
+        )
+        writers[out / "contact_overlay.toml"] = lambda p: p.write_text(text)
+    files = write_files(writers, overwrite=force)
+    return ContactRun(result=result, out_dir=out, files=tuple(files))

@@ -40,6 +40,7 @@ __all__ = [
     "lts_scale_factor",
     "lts_voltages",
     "positions_from_voltages",
+    "load_lts_manifolds",
 ]
 
 _MM = "mm"
@@ -405,3 +406,33 @@ def positions_from_voltages(dV: np.ndarray, manifold: LtsManifold) -> tuple[np.n
         dx = np.imag(optics.actual_displacement(dV.astype(complex), *args)) / h
         var += (dx * u) ** 2
     return x, np.sqrt(var)
+
+
+def load_lts_manifolds(path: str | Path) -> dict[str, LtsManifold]:
+    """The LTS manifolds of a geometry TOML or of a ``calibrate lts`` result (``lts.json``), by name."""
+    path = Path(path)
+    if path.suffix == ".toml":
+        return {m.name: m for m in load_lts_geometry(path)[0]}
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: no such file") from None
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    out = {}
+    for name, m in data.get("manifolds", {}).items():
+        try:
+            inputs = tuple(
+                UncertainInput(
+                    n, float(m["inputs"][n]["value"]), tolerance=m["inputs"][n]["tolerance"], std=m["inputs"][n]["std"]
+                )
+                for n in _LTS_NAMES
+            )
+        except (KeyError, TypeError, ValueError):
+            raise DatasetError(
+                f"{path}: manifolds.{name} lacks the geometry inputs of a calibrate lts result"
+            ) from None
+        out[name] = LtsManifold(name, inputs)
+    if not out:
+        raise DatasetError(f"{path}: no manifolds (expected a calibrate lts result or a geometry TOML)")
+    return out

@@ -12,7 +12,7 @@ from checkvalve.parameters.schema import ModelOptions
 from checkvalve.physics import orifice, valve
 from checkvalve.physics.kinematics import circle_area
 
-__all__ = ["VALVES", "FORCE_TERMS", "orifice_flow", "disc_dynamics", "valve_only_model"]
+__all__ = ["VALVES", "FORCE_TERMS", "ACTIVE_CONTACTS", "orifice_flow", "disc_dynamics", "valve_only_model"]
 
 VALVES = ("inlet", "delivery")
 #: The force terms of Eq. (20) (with the steady flow force), as reported in the force budget.
@@ -36,7 +36,13 @@ def orifice_flow(x, dP, par: ParameterView, options: ModelOptions):
     )
 
 
-def disc_dynamics(x, v, dP, Q, dQo_dt, par: ParameterView, which: str, options: ModelOptions) -> dict:
+#: contacts that can be held active throughout (for fits in windows of firm contact)
+ACTIVE_CONTACTS = ("seat", "stop")
+
+
+def disc_dynamics(
+    x, v, dP, Q, dQo_dt, par: ParameterView, which: str, options: ModelOptions, active_contact: str | None = None
+) -> dict:
     """Forces on one disc and its acceleration, Eqs. (11)-(20) and (23)-(24).
 
     Parameters
@@ -46,6 +52,9 @@ def disc_dynamics(x, v, dP, Q, dQo_dt, par: ParameterView, which: str, options: 
     Q : valve flow [m^3/s], Eqs. (23)-(24): the orifice flow of :func:`orifice_flow` plus ``A_valve v``.
     dQo_dt : the time derivative of the orifice flow along the trajectory [m^3/s^2] (for Eq. 19).
     which : ``"inlet"`` or ``"delivery"``.
+    active_contact : None for Eq. (15) with its switches, or ``"seat"`` / ``"stop"`` for that branch
+        of Eq. (15) acting throughout (the disc is known to stay in that contact: no switch, so the
+        dynamics are smooth, which a Newton-based fit of a window of firm contact needs).
 
     Returns
     -------
@@ -65,17 +74,7 @@ def disc_dynamics(x, v, dP, Q, dQo_dt, par: ParameterView, which: str, options: 
     F = {
         "pressure": valve.pressure_force(dP, A_valve),  # Eq. (13)
         "spring": valve.spring_force(x, par["valve.k_spring"], par["valve.x_preload"]),  # Eq. (14)
-        "contact": valve.contact_force(  # Eq. (15)
-            x,
-            v,
-            par.valve(which, "k_seat"),
-            par.valve(which, "c_seat"),
-            par.valve(which, "k_stop"),
-            par.valve(which, "c_stop"),
-            par.valve(which, "x_stop"),
-            options.contact_law,
-            options.contact_width,
-        ),
+        "contact": _contact(x, v, par, which, options, active_contact),  # Eq. (15)
         "stiction": valve.stiction_force(  # Eqs. (16), (17)
             x,
             v,
@@ -109,13 +108,29 @@ def disc_dynamics(x, v, dP, Q, dQo_dt, par: ParameterView, which: str, options: 
     return out
 
 
-def valve_only_model(names: tuple[str, ...], options: ModelOptions, which: str) -> ca.Function:
+def _contact(x, v, par: ParameterView, which: str, options: ModelOptions, active_contact: str | None):
+    k_seat, c_seat = par.valve(which, "k_seat"), par.valve(which, "c_seat")
+    k_stop, c_stop, x_stop = par.valve(which, "k_stop"), par.valve(which, "c_stop"), par.valve(which, "x_stop")
+    law = options.contact_law
+    if active_contact is None:
+        return valve.contact_force(x, v, k_seat, c_seat, k_stop, c_stop, x_stop, law, options.contact_width)
+    if active_contact == "seat":
+        return valve.seat_contact_force(x, v, k_seat, c_seat, law)
+    if active_contact == "stop":
+        return valve.stop_contact_force(x, v, k_stop, c_stop, x_stop, law)
+    raise ValueError(f"active_contact must be None or one of {ACTIVE_CONTACTS}, not {active_contact!r}")
+
+
+def valve_only_model(
+    names: tuple[str, ...], options: ModelOptions, which: str, active_contact: str | None = None
+) -> ca.Function:
     """The valve-only ODE driven by a given pressure drop: ``valve_ode(z, u, p) -> zdot``.
 
     ``z = [x, v]`` of the chosen valve, ``u = [dP, dP_rate]`` (the pressure drop in the valve's
     opening direction [Pa] and its time derivative [Pa/s], which only the transient flow force
     uses), ``p`` the parameter vector of :func:`checkvalve.model.layout.parameter_names`.
-    Outputs: ``zdot``, ``Q`` (valve flow) and ``F`` (net force).
+    Outputs: ``zdot``, ``Q`` (valve flow) and ``F`` (net force). ``active_contact`` as in
+    :func:`disc_dynamics`.
     """
     if which not in VALVES:
         raise ValueError(f"valve must be one of {VALVES}, not {which!r}")
@@ -128,6 +143,7 @@ def valve_only_model(names: tuple[str, ...], options: ModelOptions, which: str) 
     Q_o = orifice_flow(x, dP, par, options)
     Q = valve.valve_flow(Q_o, v, circle_area(par["valve.d_valve"]))  # Eqs. (23), (24)
     dQo_dt = ca.jacobian(Q_o, x) * v + ca.jacobian(Q_o, dP) * dP_rate
-    d = disc_dynamics(x, v, dP, Q, dQo_dt, par, which, options)
+    d = disc_dynamics(x, v, dP, Q, dQo_dt, par, which, options, active_contact)
     zdot = ca.vertcat(v, d["accel"])  # Eqs. (11)-(12)
-    return ca.Function(f"valve_ode_{which}", [z, u, p], [zdot, Q, d["F"]], ["z", "u", "p"], ["zdot", "Q", "F"])
+    suffix = f"_{active_contact}" if active_contact else ""
+    return ca.Function(f"valve_ode_{which}{suffix}", [z, u, p], [zdot, Q, d["F"]], ["z", "u", "p"], ["zdot", "Q", "F"])

@@ -38,6 +38,8 @@ __all__ = [
     "pressure_force",
     "spring_force",
     "contact_force",
+    "seat_contact_force",
+    "stop_contact_force",
     "stiction_force",
     "stiction_coefficient",
     "steady_flow_force",
@@ -86,6 +88,24 @@ def _penetration(depth, width):
     return pen, s * s * (3.0 - 2.0 * s)
 
 
+def seat_contact_force(x, v, k_seat, c_seat, law="kelvin_voigt"):
+    """The seat branch of Eq. (15), ``-k_seat x - c_seat v``, as if the disc were on the seat.
+
+    ``law = "unilateral"`` clips it at zero from below (the seat can only push the disc open).
+    """
+    F = -k_seat * x - c_seat * v  # Eq. (15), x < 0
+    return bk.fmax(F, 0.0) if law == "unilateral" else F
+
+
+def stop_contact_force(x, v, k_stop, c_stop, x_stop, law="kelvin_voigt"):
+    """The stop branch of Eq. (15), ``-k_stop (x - x_stop) - c_stop v``, as if the disc were on the stop.
+
+    ``law = "unilateral"`` clips it at zero from above (the stop can only push the disc closed).
+    """
+    F = -k_stop * (x - x_stop) - c_stop * v  # Eq. (15), x > x_stop
+    return bk.fmin(F, 0.0) if law == "unilateral" else F
+
+
 def contact_force(x, v, k_seat, c_seat, k_stop, c_stop, x_stop, law="kelvin_voigt", width=0.0):
     """Seat and stop contact force, Eq. (15) [N].
 
@@ -105,11 +125,9 @@ def contact_force(x, v, k_seat, c_seat, k_stop, c_stop, x_stop, law="kelvin_voig
         raise ValueError(f"contact law {law!r} is not one of {', '.join(CONTACT_LAWS)}")
     seat_pen, seat_on = _penetration(-x, width)
     stop_pen, stop_on = _penetration(x - x_stop, width)
-    seat = k_seat * seat_pen - c_seat * v * seat_on  # Eq. (15), x < 0
-    stop = -k_stop * stop_pen - c_stop * v * stop_on  # Eq. (15), x > x_stop
-    if law == "unilateral":
-        seat = bk.fmax(seat, 0.0)
-        stop = bk.fmin(stop, 0.0)
+    # each branch with the (smoothed) penetration and the velocity switched on at contact
+    seat = seat_contact_force(-seat_pen, v * seat_on, k_seat, c_seat, law)  # Eq. (15), x < 0
+    stop = stop_contact_force(x_stop + stop_pen, v * stop_on, k_stop, c_stop, x_stop, law)  # x > x_stop
     return seat + stop
 
 

@@ -77,3 +77,18 @@ def test_transient_flow_force_acts_as_an_added_mass(pset):
     added = pset.fluid.rho * d.damping_length * np.pi / 4 * d.d_valve**2  # about 1.6 g
     assert added == pytest.approx(1.6e-3, rel=0.02)
     assert a_on == pytest.approx(a_off * d.mass / (d.mass + added), rel=1e-12)
+
+
+def test_an_active_contact_is_its_branch_of_eq15_without_the_switch(pset, model_and_p):
+    _, p = model_and_p
+    names = parameter_names(pset)
+    seat = valve_only_model(names, pset.model, "delivery", active_contact="seat")
+    full = valve_only_model(names, pset.model, "delivery")
+    z_in, u = [-2e-4, 0.05], [3e4, 0.0]
+    # in contact both agree; out of contact the active seat still acts (it would pull the disc back)
+    assert np.array(seat(z=z_in, u=u, p=p)["zdot"]) == pytest.approx(np.array(full(z=z_in, u=u, p=p)["zdot"]))
+    z_out = [2e-4, 0.05]
+    d = pset.delivery
+    extra = -d.k_seat * 2e-4 - d.c_seat * 0.05
+    diff = float(seat(z=z_out, u=u, p=p)["zdot"][1] - full(z=z_out, u=u, p=p)["zdot"][1])
+    assert diff == pytest.approx(extra / pset.disc.mass, rel=1e-12)

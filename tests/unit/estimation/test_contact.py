@@ -1,0 +1,122 @@
+"""The contact fit on synthetic traces with known parameters."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from checkvalve.errors import DatasetError, ParameterError
+from checkvalve.estimation.contact import ContactSettings, fit_contact, prepare_experiment
+from checkvalve.io import Traces
+from checkvalve.parameters import load_condition, load_parameters
+from checkvalve.simulation import PumpSimulator
+
+
+def synthetic(sim, condition="baseline", revolutions=1, start=0.0, noise_x=0.0, noise_p=0.0, seed=0):
+    """Traces of the pump at cyclic steady state from crank fraction ``start``, with white noise."""
+    cond = load_condition(condition)
+    ss = sim.steady_state(cond)
+    tr = sim.traces(cond, ss.periodic.z0, revolutions + 1, vo_area=ss.periodic.vo_area)
+    n0 = int(round(start * cond.period / 1e-4))
+    n = int(round(revolutions * cond.period / 1e-4))
+    rng = np.random.default_rng(seed)
+    ch = {k: v[n0 : n0 + n].copy() for k, v in tr.channels.items()}
+    ch["time"] = ch["time"] - ch["time"][0] + 0.123  # the record does not start at t = 0 or at TDC
+    for k in ("cylinder_pressure", "load_pressure", "tank_pressure"):
+        ch[k] += rng.normal(0, noise_p, n) if noise_p else 0.0
+    for k in ("inlet_position", "delivery_position"):
+        ch[k] += rng.normal(0, noise_x, n) if noise_x else 0.0
+    return Traces(channels=ch, pump_speed_rpm=tr.pump_speed_rpm, source="simulated")
+
+
+def fit(sim_or_traces, valve, settings=None, profiles=False, free=("k_seat", "c_seat", "k_stop", "c_stop"), pset=None):
+    settings = settings or ContactSettings()
+    traces = sim_or_traces if isinstance(sim_or_traces, list) else [sim_or_traces]
+    pset = pset or load_parameters()
+    exps = [prepare_experiment(t, valve, pset, settings, f"trace{i}") for i, t in enumerate(traces)]
+    return fit_contact(exps, pset, valve, free, settings, profiles=profiles)
+
+
+#: noise-free synthetic discs seat identically every time: no seating term
+PERFECT = ContactSettings(seating_sigma=0.0)
+
+
+@pytest.fixture(scope="module")
+def clean_delivery(simulator):
+    return synthetic(simulator)
+
+
+def test_noise_free_traces_recover_the_identifiable_parameters(clean_delivery, pset):
+    r = fit(clean_delivery, "delivery", PERFECT)
+    # 1e-3: the limit the linear interpolation of the 10 kHz pressures sets
+    assert r.estimate("k_seat").value == pytest.approx(pset.delivery.k_seat, rel=1e-3)
+    assert r.estimate("c_seat").value == pytest.approx(pset.delivery.c_seat, rel=1e-3)
+    assert r.rms_residual < 0.1e-6
+
+
+def test_the_fit_does_not_depend_on_its_numerical_choices(clean_delivery):
+    base = fit(clean_delivery, "delivery", PERFECT)
+    # the force margin that defines firm contact (3 vs 5 noise forces) and the substeps (2 vs 4)
+    for settings in (dataclasses.replace(PERFECT, margin_sigmas=5.0), dataclasses.replace(PERFECT, substeps=4)):
+        other = fit(clean_delivery, "delivery", settings)
+        for name in ("k_seat", "c_seat"):
+            assert other.estimate(name).value == pytest.approx(base.estimate(name).value, rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def unseen():
+    """Other true values than the parameter set the fit starts from, a crank phase of 137 degrees
+    at the first sample, and the shipped data's noise levels."""
+    truth = load_parameters(sets=["valve.delivery.k_seat=2.6e6", "valve.delivery.c_seat=600"])
+    return truth, synthetic(PumpSimulator(truth), revolutions=2, start=137 / 360, noise_x=3e-6, noise_p=3e3, seed=11)
+
+
+def test_unseen_traces_other_values_arbitrary_phase(unseen):
+    truth, traces = unseen
+    r = fit(traces, "delivery", profiles=True, free=("k_seat", "c_seat"))
+    for name in ("k_seat", "c_seat"):
+        est, true = r.estimate(name), getattr(truth.delivery, name)
+        assert est.identifiability == "identifiable"
+        assert est.value == pytest.approx(true, rel=0.10)
+        lo, hi = est.ci95_profile
+        assert lo < true < hi
+    assert r.experiments[0].crank.rpm == pytest.approx(593.5, rel=1e-6)
+
+
+def test_a_stiff_seat_is_only_a_lower_bound(simulator):
+    traces = synthetic(simulator, noise_x=3e-6, noise_p=3e3, seed=3)
+    r = fit(traces, "inlet", profiles=True, free=("k_seat", "c_seat"))
+    k = r.estimate("k_seat")
+    assert k.identifiability in ("lower_bound_only", "not_identifiable")
+    assert k.bound is None or k.bound < 1e9
+
+
+def test_phase_averaging(simulator):
+    traces = synthetic(simulator, revolutions=3, noise_x=3e-6, noise_p=3e3, seed=5)
+    e = prepare_experiment(traces, "delivery", load_parameters(), ContactSettings(phase_average=True), "t")
+    assert e.averaged and e.revolutions >= 2
+    assert e.time.size < traces.time.size / 2
+    assert e.sigma_x < 3e-6 / np.sqrt(e.revolutions) * 1.3
+
+
+def test_input_errors(clean_delivery, pset):
+    s = ContactSettings()
+    ch = dict(clean_delivery.channels)
+    closed = dataclasses.replace(
+        clean_delivery, channels={**ch, "delivery_position": np.minimum(ch["delivery_position"], 0.0)}
+    )
+    with pytest.raises(DatasetError, match="f.h5: the delivery valve never opens in the data"):
+        prepare_experiment(closed, "delivery", pset, s, "f.h5")
+    volts = {k: v for k, v in ch.items() if k != "delivery_position"}
+    volts["delivery_lts_voltage"] = ch["delivery_position"] / 3.75e-3
+    with pytest.raises(DatasetError, match="channel 'delivery_lts_voltage' needs a scale factor"):
+        prepare_experiment(dataclasses.replace(clean_delivery, channels=volts), "delivery", pset, s, "f.h5")
+    converted = prepare_experiment(
+        dataclasses.replace(clean_delivery, channels=volts), "delivery", pset, s, "f.h5", scale_factor=3.75e-3
+    )
+    np.testing.assert_allclose(converted.position, ch["delivery_position"][: converted.position.size], rtol=1e-12)
+    e = prepare_experiment(clean_delivery, "delivery", pset, s, "f.h5")
+    with pytest.raises(ParameterError, match="unknown free parameter.*k_sea.*valid: k_seat, c_seat"):
+        fit_contact([e], pset, "delivery", ["k_sea"])
+    with pytest.raises(ParameterError, match="revolution"):
+        prepare_experiment(clean_delivery, "delivery", pset, ContactSettings(revolutions=(7,)), "f.h5")
