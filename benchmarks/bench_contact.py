@@ -56,9 +56,11 @@ def noise_handling(sim, pset, seeds):
     head = f"   {'phases':10s}{'converged':>10s}{'k_seat err':>12s}{'cover':>7s}"
     print(head + f"{'c_seat err':>12s}{'cover':>7s}{'time':>8s}")
     for phases in ("firm", "position", "all"):
-        settings = cf.ContactSettings(phases=phases, max_iter=300)
+        # the whole revolution is slow (the switched contact): fewer seeds, at most 100 iterations
+        runs = seeds if phases != "all" else min(seeds, 3)
+        settings = cf.ContactSettings(phases=phases, max_iter=300 if phases != "all" else 100)
         errs, cover, ok, times = {n: [] for n in truth}, {n: 0 for n in truth}, 0, []
-        for seed in range(seeds):
+        for seed in range(runs):
             e = cf.prepare_experiment(traces(sim, seed), "delivery", pset, settings, f"seed{seed}")
             t0 = time.perf_counter()
             try:
@@ -72,7 +74,7 @@ def noise_handling(sim, pset, seeds):
                 p = fit.estimate(n)
                 errs[n].append(p.value / true - 1)
                 cover[n] += abs(p.value - true) <= 1.96 * p.stderr
-        row = f"   {phases:10s}{ok:>5d}/{seeds:<4d}"
+        row = f"   {phases:10s}{ok:>5d}/{runs:<4d}"
         for n in truth:
             m = np.mean(errs[n]) if errs[n] else float("nan")
             row += f"{100 * m:>+11.2f}%{cover[n]:>4d}/{ok:<2d}"

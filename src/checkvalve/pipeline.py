@@ -12,19 +12,18 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from checkvalve import __version__
-from checkvalve.estimation.cd import CdFit, fit_discharge_coefficient, load_bench_data
+from checkvalve.estimation.cd import fit_discharge_coefficient, load_bench_data
 from checkvalve.io.output import write_files
 from checkvalve.io.tables import parse_column_mapping
 from checkvalve.parameters import load_parameters, overlay_toml
 
 __all__ = [
-    "CdRun",
+    "CalibrationRun",
     "calibrate_cd",
     "CD_FILES",
     "OpticsRun",
     "calibrate_refractive",
     "calibrate_lts_geometry",
-    "ContactRun",
     "calibrate_contact",
 ]
 
@@ -34,8 +33,10 @@ CD_FILES = ("cd_fit.json", "cd_overlay.toml", "cd_fit.png", "cd_residuals.png")
 
 
 @dataclass(frozen=True)
-class CdRun:
-    result: CdFit
+class CalibrationRun:
+    """What a calibration run produced: its result object, the output folder and the files written."""
+
+    result: object
     out_dir: Path
     files: tuple[Path, ...]
 
@@ -51,7 +52,7 @@ def calibrate_cd(
     drop_invalid: bool = False,
     absolute_sigma: bool = False,
     force: bool = False,
-) -> CdRun:
+) -> CalibrationRun:
     """Fit the discharge-coefficient correlation to a flow-bench CSV and write the result files.
 
     ``out_dir`` defaults to ``reports/cd/<file stem>/``. Written (all or none): ``cd_fit.json``,
@@ -82,7 +83,7 @@ def calibrate_cd(
         )
         writers[out / "cd_overlay.toml"] = lambda p: p.write_text(text)
     files = write_files(writers, overwrite=force)
-    return CdRun(result=result, out_dir=out, files=tuple(files))
+    return CalibrationRun(result=result, out_dir=out, files=tuple(files))
 
 
 @dataclass(frozen=True)
@@ -212,13 +213,6 @@ def _converted_traces(trace_path, manifolds):
     return replace(traces, channels=channels, attributes=attrs)
 
 
-@dataclass(frozen=True)
-class ContactRun:
-    result: object
-    out_dir: Path
-    files: tuple[Path, ...]
-
-
 def calibrate_contact(
     trace_paths: Sequence[str | Path],
     valve: str,
@@ -232,7 +226,7 @@ def calibrate_contact(
     profiles: bool = True,
     force: bool = False,
     progress=None,
-) -> ContactRun:
+) -> CalibrationRun:
     """Fit the seat and stop parameters of one valve to one or more trace files; write the results.
 
     Written into ``out_dir`` (default ``reports/contact/<valve>/``), all or nothing, after a successful
@@ -298,4 +292,4 @@ def calibrate_contact(
         )
         writers[out / "contact_overlay.toml"] = lambda p: p.write_text(text)
     files = write_files(writers, overwrite=force)
-    return ContactRun(result=result, out_dir=out, files=tuple(files))
+    return CalibrationRun(result=result, out_dir=out, files=tuple(files))

@@ -7,12 +7,12 @@ one-line :class:`~checkvalve.errors.DatasetError` naming the file and the key.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Any
 
 from checkvalve import units
 from checkvalve.errors import DatasetError
+from checkvalve.tomlfile import read_toml
 from checkvalve.uncertainty import DISTRIBUTIONS, UncertainInput
 
 __all__ = ["read_toml_document", "uncertain_entry", "table"]
@@ -21,14 +21,8 @@ _FIELDS = {"value", "tolerance", "std", "unit", "distribution", "source"}
 
 
 def read_toml_document(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise DatasetError(f"{path}: not valid TOML ({exc})") from None
+    """Read a data TOML; a missing file or a syntax error is a :class:`DatasetError` naming it."""
+    return read_toml(path, DatasetError, "file")
 
 
 def table(doc: dict, key: str, where: str) -> dict:

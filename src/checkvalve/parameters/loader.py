@@ -32,7 +32,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from checkvalve import units
+from checkvalve import tomlfile, units
 from checkvalve.errors import ParameterError
 from checkvalve.parameters.schema import BLOCKS, ParameterSet, Spec, spec_of
 from checkvalve.physics.orifice import wu_flow_residual, wu_low_reynolds_slope
@@ -84,15 +84,8 @@ def parameter_keys() -> list[str]:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file; a missing file or a syntax error is a :class:`ParameterError` naming it."""
-    p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError(f"{p}: no such parameter file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{p}: not valid TOML ({exc})") from None
+    """Read a parameter TOML; a missing file or a syntax error is a :class:`ParameterError` naming it."""
+    return tomlfile.read_toml(path, ParameterError, "parameter file")
 
 
 def _is_entry(node: Any) -> bool:
