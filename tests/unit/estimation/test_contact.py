@@ -120,3 +120,20 @@ def test_input_errors(clean_delivery, pset):
         fit_contact([e], pset, "delivery", ["k_sea"])
     with pytest.raises(ParameterError, match="revolution"):
         prepare_experiment(clean_delivery, "delivery", pset, ContactSettings(revolutions=(7,)), "f.h5")
+
+
+def test_a_position_offset_is_recovered(clean_delivery, pset):
+    ch = dict(clean_delivery.channels)
+    shifted = dataclasses.replace(clean_delivery, channels={**ch, "delivery_position": ch["delivery_position"] + 20e-6})
+    r = fit(shifted, "delivery", PERFECT, free=("k_seat", "c_seat", "offset"))
+    assert r.estimate("offset").value == pytest.approx(20e-6, abs=0.05e-6)
+    assert r.estimate("k_seat").value == pytest.approx(pset.delivery.k_seat, rel=1e-3)
+
+
+def test_preload_as_a_free_parameter(clean_delivery, pset):
+    # in firm contact the 1.3 N of preload shifts the seated disc by only 0.9 um: weakly determined,
+    # and the reported uncertainty says so
+    r = fit(clean_delivery, "delivery", PERFECT, free=("k_seat", "c_seat", "x_preload"))
+    p = r.estimate("x_preload")
+    assert abs(p.value - pset.disc.x_preload) < 3 * p.stderr
+    assert p.stderr > 0.02 * pset.disc.x_preload
