@@ -6,6 +6,7 @@ Each function here is what one CLI subcommand calls; the report will call the sa
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -250,7 +251,7 @@ def calibrate_contact(
     manifold = None
     if lts is not None:
         from checkvalve.errors import DatasetError
-        from checkvalve.estimation.optics import load_lts_manifolds
+        from checkvalve.estimation.optics import load_lts_manifolds, scale_factor_uncertainty
 
         manifolds = load_lts_manifolds(lts)
         if valve not in manifolds:
@@ -263,6 +264,10 @@ def calibrate_contact(
     out = Path(out_dir) if out_dir is not None else Path("reports") / "contact" / valve
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     payload = result.to_dict()
+    if manifold is not None and (u_scale := scale_factor_uncertainty(lts, valve)) is not None:
+        if progress:
+            progress("scale-factor sensitivity: refitting with positions scaled by 1%")
+        payload["scale_factor"] = _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale)
     payload["provenance"] = {
         "checkvalve": __version__,
         "created": stamp,
@@ -293,3 +298,40 @@ def calibrate_contact(
         writers[out / "contact_overlay.toml"] = lambda p: p.write_text(text)
     files = write_files(writers, overwrite=force)
     return CalibrationRun(result=result, out_dir=out, files=tuple(files))
+
+
+_SCALE_STEP = 0.01  # relative change of the positions for the scale-factor sensitivity
+
+
+def _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale: float) -> dict:
+    """How the fitted contact parameters move with the LTS scale factor (Eq. 41 scales every position).
+
+    The fit is repeated on positions scaled by ``1 + _SCALE_STEP`` (no profiles, started at the optimum);
+    ``d ln p / d ln s`` per parameter (``d p / d ln s`` [SI] for the linear ones, offset and delay), and
+    the standard error with the scale factor's uncertainty ``u_scale`` (relative) added in quadrature.
+    """
+    from dataclasses import replace
+
+    from checkvalve.estimation.contact import FREE_PARAMETERS, fit_contact
+
+    scaled = [
+        replace(e, position=e.position * (1 + _SCALE_STEP), sigma_x=e.sigma_x * (1 + _SCALE_STEP)) for e in experiments
+    ]
+    start = {p.name: p.value for p in result.parameters}
+    moved = fit_contact(scaled, pset, result.valve, free, settings, start=start, profiles=False)
+    dlns = math.log1p(_SCALE_STEP)
+    sens, total = {}, {}
+    for p in result.parameters:
+        q = moved.estimate(p.name).value
+        if FREE_PARAMETERS[p.name][0] == "log":
+            sens[p.name] = math.log(q / p.value) / dlns
+            total[p.name] = math.hypot(p.stderr, p.value * sens[p.name] * u_scale)
+        else:
+            sens[p.name] = (q - p.value) / dlns
+            total[p.name] = math.hypot(p.stderr, sens[p.name] * u_scale)
+    return {
+        "u_relative": u_scale,
+        "sensitivity": sens,
+        "sensitivity_note": "d ln p / d ln s (offset, delay: d p / d ln s in SI)",
+        "stderr_with_scale": total,
+    }

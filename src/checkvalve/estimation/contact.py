@@ -53,7 +53,13 @@ re-optimises the others (warm-started) on a grid stepping out from the optimum; 
 objective leaves out that parameter's own prior. Where it rises by the chi-square threshold (95 %, one
 degree of freedom, scaled by the reduced chi-square if above one) on both sides the parameter is
 ``identifiable`` with that interval; on one side only, ``lower_bound_only`` or ``upper_bound_only``
-with the bound; on neither, within the parameter's bounds, ``not_identifiable``.
+with the bound; on neither, within the parameter's bounds, ``not_identifiable``. A rise that happens
+only where another free parameter sits at its search bound is no interval end: it is the search
+bound's doing (seen on the inlet valve: a stiffer seat fits as well with a proportionally larger
+damping, until the damping reaches its bound). A profile point whose objective (every prior
+included) lies below the optimum's by more than a tenth of the threshold shows that IPOPT stopped
+in a local minimum (seen on the inlet valve, whose damping barely enters the data): the fit is
+restarted from that point and the profiles are recomputed (at most twice).
 """
 
 from __future__ import annotations
@@ -112,6 +118,11 @@ _RADAU_C = np.array([1.0 / 3.0, 1.0])
 _PRESSURE_SIGMA_FLOOR = 300.0  # Pa: the interpolation error of 10 kHz pressures near valve events
 _POSITION_SIGMA_FLOOR = 1e-7  # m
 _MAX_GAP = 3  # samples: shorter gaps between windows of the same contact are closed
+#: a profile point below the optimum's objective by more than this fraction of the interval threshold
+#: restarts the fit from it (less moves the interval ends by a few per cent of their half width)
+_RESTART_FRACTION = 0.1
+_MAX_RESTARTS = 2
+_AT_BOUND = 0.01  # theta units (decades, um, us): this close to its search bound a parameter is pinned there
 
 
 @dataclass(frozen=True)
@@ -137,6 +148,13 @@ class ContactSettings:
     profile_step: float = 0.25  # decades (log parameters) or um / us (linear ones)
     profile_max_steps: int = 24
     level: float = 0.95
+    #: (name, lower, upper) in SI: bounds that replace the defaults of :data:`FREE_PARAMETERS`
+    bounds: tuple[tuple[str, float, float], ...] = ()
+
+    def bounds_of(self, name: str) -> tuple[float, float]:
+        """The search bounds of free parameter ``name`` [SI]."""
+        given = {n: (lo, hi) for n, lo, hi in self.bounds}
+        return given.get(name, FREE_PARAMETERS[name][3:5])
 
 
 PHASES = ("firm", "position", "all")
@@ -468,8 +486,8 @@ def _build(
         "ipopt.mu_init": 1e-2,
     }
     solver = ca.nlpsol("contact", "ipopt", {"x": w, "f": f, "g": G}, opts)
-    lo = np.array([_theta_of(n, FREE_PARAMETERS[n][3]) for n in free])
-    hi = np.array([_theta_of(n, FREE_PARAMETERS[n][4]) for n in free])
+    lo = np.array([_theta_of(n, settings.bounds_of(n)[0]) for n in free])
+    hi = np.array([_theta_of(n, settings.bounds_of(n)[1]) for n in free])
     n_w = w.size1()
     lbx = np.full(n_w, -np.inf)
     ubx = np.full(n_w, np.inf)
@@ -674,35 +692,49 @@ def fit_contact(
     )
     theta0 = np.clip(theta0, problem.lbx[: len(free)], problem.ubx[: len(free)])
     sol, w_opt, status, iters = _solve(problem, problem.w0_builder(theta0))
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-        raise EstimationError(f"IPOPT did not solve the contact fit: {status} after {iters} iterations")
-    misfit, _ = (np.asarray(v).ravel() for v in problem.objective_parts(w_opt))
     n_samples = sum(e.n_fitted for e in experiments)
-    chi2_red = float(misfit[0]) / max(n_samples - len(free), 1)
-    cov = _covariance(problem, w_opt)
-    theta = w_opt[: len(free)]
-    # profiles
-    estimates = []
-    threshold = float(stats.chi2.ppf(settings.level, 1)) * max(1.0, chi2_red)
-    for j, name in enumerate(free):
-        contact = name.rsplit("_", 1)[-1]
-        unseen = contact in ("seat", "stop") and not any(
-            w.contact in (contact, "switched") for e in experiments for w in e.windows
-        )
-        if unseen:  # the data do not involve this parameter: its profile is flat, no need to compute it
-            est = replace(
-                _estimate(name, theta[j], cov[j, j], (), threshold),
-                ci95_profile=(None, None),
-                identifiability="not_identifiable",
-                note=f"no window of firm {contact} contact: the disc is never pressed onto its {contact} by more "
-                f"than the noise force, so the data say nothing about it",
+    for restart in range(_MAX_RESTARTS + 1):
+        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            raise EstimationError(f"IPOPT did not solve the contact fit: {status} after {iters} iterations")
+        misfit, prior = (np.asarray(v).ravel() for v in problem.objective_parts(w_opt))
+        f_opt = float(misfit[0] + np.sum(prior))
+        chi2_red = float(misfit[0]) / max(n_samples - len(free), 1)
+        cov = _covariance(problem, w_opt)
+        theta = w_opt[: len(free)]
+        threshold = float(stats.chi2.ppf(settings.level, 1)) * max(1.0, chi2_red)
+        estimates, better = [], None
+        for j, name in enumerate(free):
+            contact = name.rsplit("_", 1)[-1]
+            unseen = contact in ("seat", "stop") and not any(
+                w.contact in (contact, "switched") for e in experiments for w in e.windows
             )
-        else:
-            sd_j = math.sqrt(cov[j, j]) if np.isfinite(cov[j, j]) and cov[j, j] > 0 else settings.profile_step
-            first = float(np.clip(0.5 * sd_j, 1e-6, settings.profile_step))
-            prof = _profile(problem, sol, w_opt, j, threshold, settings, progress, name, first) if profiles else ()
-            est = _estimate(name, theta[j], cov[j, j], prof, threshold)
-        estimates.append(est)
+            if unseen:  # the data do not involve this parameter: its profile is flat, no need to compute it
+                est = replace(
+                    _estimate(name, theta[j], cov[j, j], (), threshold),
+                    ci95_profile=(None, None),
+                    identifiability="not_identifiable",
+                    note=f"no window of firm {contact} contact: the disc is never pressed onto its {contact} by "
+                    f"more than the noise force, so the data say nothing about it",
+                )
+            else:
+                sd_j = math.sqrt(cov[j, j]) if np.isfinite(cov[j, j]) and cov[j, j] > 0 else settings.profile_step
+                first = float(np.clip(0.5 * sd_j, 1e-6, settings.profile_step))
+                prof, best = (
+                    _profile(problem, sol, w_opt, j, threshold, settings, progress, name, first)
+                    if profiles
+                    else ((), None)
+                )
+                if best is not None and (better is None or best[0] < better[0]):
+                    better = best
+                est = _estimate(name, theta[j], cov[j, j], prof, threshold, free)
+            estimates.append(est)
+        # a profile that went below the optimum found a better one: start again from there
+        if better is None or better[0] > f_opt - _RESTART_FRACTION * threshold or restart == _MAX_RESTARTS:
+            break
+        if progress is not None:
+            progress(f"a profile point lowers the objective by {f_opt - better[0]:.3g}: refitting from it")
+        sol, w_opt, status, more = _solve(problem, better[1])
+        iters += more
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(sd, sd)
@@ -762,11 +794,14 @@ def _profile(problem: _Problem, sol, w_opt, j, threshold, settings, progress, na
     """Delta chi-square of the misfit plus the other priors, stepping out from the optimum each way.
 
     The first step is half the Gauss-Newton standard error (capped at ``profile_step``); it doubles
-    while the profile stays flat, up to four times ``profile_step``.
+    while the profile stays flat, up to four times ``profile_step``. Returns the points (theta, delta)
+    and the lowest point met, (objective with every prior, w), from which :func:`fit_contact` restarts
+    when it lies below the optimum (the optimiser had stopped in a local minimum).
     """
     misfit, prior = (np.asarray(v).ravel() for v in problem.objective_parts(w_opt))
     base = float(misfit[0] + np.sum(prior) - prior[j])
-    points = [(float(w_opt[j]), 0.0)]
+    points = [(float(w_opt[j]), 0.0, ())]
+    best = None  # (objective with every prior, w) of the lowest profile point
     for direction in (-1.0, 1.0):
         w_prev, lam_x, lam_g = w_opt.copy(), np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()
         step = first_step * direction
@@ -790,7 +825,15 @@ def _profile(problem: _Problem, sol, w_opt, j, threshold, settings, progress, na
                     break
             mf, pr = (np.asarray(v).ravel() for v in problem.objective_parts(w_new))
             delta = float(mf[0] + np.sum(pr) - pr[j]) - base
-            points.append((value, delta))
+            pinned = tuple(
+                k
+                for k in range(problem.n_theta)
+                if k != j and min(w_new[k] - problem.lbx[k], problem.ubx[k] - w_new[k]) < _AT_BOUND
+            )
+            points.append((value, delta, pinned))
+            total = float(mf[0] + np.sum(pr))
+            if best is None or total < best[0]:
+                best = (total, w_new.copy())
             if progress is not None:
                 progress(f"profile {name}: {_value_of(name, value):.4g} -> delta chi2 {delta:.3g}")
             if delta > threshold * 1.5:
@@ -798,29 +841,41 @@ def _profile(problem: _Problem, sol, w_opt, j, threshold, settings, progress, na
             if delta - last < 0.25 * threshold:  # flattish: widen the step
                 step = min(abs(step) * 2.0, 4.0 * settings.profile_step) * direction
             w_prev, lam_x, lam_g, last = w_new, np.asarray(s["lam_x"]).ravel(), np.asarray(s["lam_g"]).ravel(), delta
-    return tuple(sorted(points))
+    return tuple(sorted(points)), best
 
 
 def _crossing(points, threshold, side):
-    """The parameter value (theta scale) where the profile crosses the threshold on one side, or None."""
-    centre = next(i for i, (_, d) in enumerate(points) if d == 0.0)
+    """Where the profile crosses the threshold on one side (theta scale), or None; and the parameters
+    that reached a search bound on the way out to it, which void the crossing: the rise then comes
+    from that search bound, not from the data."""
+    centre = next(i for i, (_, d, _) in enumerate(points) if d == 0.0)
     seq = points[: centre + 1][::-1] if side < 0 else points[centre:]
-    for (t0, d0), (t1, d1) in zip(seq[:-1], seq[1:], strict=True):
-        if d1 >= threshold > d0:  # interpolate sqrt(delta), linear in the parameter for a quadratic profile
+    pinned: set[int] = set()
+    for (t0, d0, _), (t1, d1, p1) in zip(seq[:-1], seq[1:], strict=True):
+        pinned.update(p1)
+        if d1 >= threshold > d0:
+            if pinned:
+                return None, tuple(sorted(pinned))
+            # interpolate sqrt(delta), linear in the parameter for a quadratic profile
             r0, r1 = math.sqrt(max(d0, 0.0)), math.sqrt(d1)
-            return t0 + (math.sqrt(threshold) - r0) / (r1 - r0) * (t1 - t0)
-    return None
+            return t0 + (math.sqrt(threshold) - r0) / (r1 - r0) * (t1 - t0), ()
+    return None, ()
 
 
-def _estimate(name, theta_j, var_j, profile, threshold) -> ParameterEstimate:
+def _estimate(name, theta_j, var_j, profile, threshold, free=()) -> ParameterEstimate:
     value = float(_value_of(name, theta_j))
     scale, _, unit, _, _ = FREE_PARAMETERS[name]
     sd_theta = math.sqrt(var_j) if var_j >= 0 and math.isfinite(var_j) else math.inf
     stderr = value * math.log(10.0) * sd_theta if scale == "log" else sd_theta * _LINEAR_UNIT
     if not profile:
         return ParameterEstimate(name, unit, value, stderr, (None, None), "not_profiled", None)
-    lo = _crossing(profile, threshold, -1)
-    hi = _crossing(profile, threshold, +1)
+    (lo, pinned_lo), (hi, pinned_hi) = _crossing(profile, threshold, -1), _crossing(profile, threshold, +1)
+    voided = [
+        f"the profile rises {side} only with {', '.join(free[k] for k in pinned)} at its search bound: "
+        "that is the bound's doing, not the data's, so it is no interval end"
+        for side, pinned in (("below", pinned_lo), ("above", pinned_hi))
+        if pinned
+    ]
     ci = (None if lo is None else float(_value_of(name, lo)), None if hi is None else float(_value_of(name, hi)))
     if lo is not None and hi is not None:
         verdict, bound = "identifiable", None
@@ -830,5 +885,5 @@ def _estimate(name, theta_j, var_j, profile, threshold) -> ParameterEstimate:
         verdict, bound = "upper_bound_only", ci[1]
     else:
         verdict, bound = "not_identifiable", None
-    pts = tuple((float(_value_of(name, t)), float(d)) for t, d in profile)
-    return ParameterEstimate(name, unit, value, stderr, ci, verdict, bound, pts)
+    pts = tuple((float(_value_of(name, t)), float(d)) for t, d, _ in profile)
+    return ParameterEstimate(name, unit, value, stderr, ci, verdict, bound, pts, "; ".join(voided))

@@ -408,6 +408,20 @@ def positions_from_voltages(dV: np.ndarray, manifold: LtsManifold) -> tuple[np.n
     return x, np.sqrt(var)
 
 
+def scale_factor_uncertainty(path: str | Path, manifold: str) -> float | None:
+    """The relative standard uncertainty of a manifold's actual scale factor, from a ``calibrate lts``
+    result (``lts.json``: its Monte Carlo value); None for a geometry TOML, which has no result yet."""
+    path = Path(path)
+    if path.suffix == ".toml":
+        return None
+    try:
+        return float(json.loads(path.read_text())["manifolds"][manifold]["monte_carlo"]["std_percent"]) / 100.0
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError):
+        raise DatasetError(
+            f"{path}: no manifolds.{manifold}.monte_carlo.std_percent (a calibrate lts result)"
+        ) from None
+
+
 def load_lts_manifolds(path: str | Path) -> dict[str, LtsManifold]:
     """The LTS manifolds of a geometry TOML or of a ``calibrate lts`` result (``lts.json``), by name."""
     path = Path(path)
