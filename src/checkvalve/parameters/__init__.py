@@ -11,6 +11,7 @@ from checkvalve.parameters.loader import (
     overlay_toml,
     parameter_keys,
     to_toml,
+    with_values,
 )
 from checkvalve.parameters.schema import ParameterSet
 
@@ -24,4 +25,5 @@ __all__ = [
     "parameter_keys",
     "to_toml",
     "vo_area_plausible_range",
+    "with_values",
 ]

@@ -48,6 +48,7 @@ __all__ = [
     "unknown_key_error",
     "to_toml",
     "overlay_toml",
+    "with_values",
 ]
 
 #: The packaged parameter set: the whole of the paper's Table 1.
@@ -285,6 +286,19 @@ def load_parameters(
     for text in sets:
         key, entry = parse_assignment(text)
         flat = apply_overlay(flat, _nest(key, entry), "--set")
+    return _build(flat, origin)
+
+
+def with_values(pset: ParameterSet, values: Mapping[str, float], origin: str) -> ParameterSet:
+    """``pset`` with some numeric entries replaced (dotted key -> SI value), validated like a file.
+
+    ``origin`` becomes the source of the replaced entries and is named by the errors.
+    """
+    flat = {key: (value, pset.source(key), origin) for key, value in pset.flat().items()}
+    for key, value in values.items():
+        if key not in _SPECS:
+            raise unknown_key_error(key, _SPECS, origin)
+        flat[key] = (float(value), origin, origin)
     return _build(flat, origin)
 
 

@@ -1,7 +1,7 @@
 """Uncertainty: the paper's Eq. (31), GUM first order and JCGM 101 Monte Carlo, one API for all three."""
 
 from checkvalve.uncertainty.inputs import DISTRIBUTIONS, UncertainInput
-from checkvalve.uncertainty.propagate import METHODS, numerical_tolerance, propagate
+from checkvalve.uncertainty.propagate import METHODS, numerical_tolerance, propagate, validate_gum
 from checkvalve.uncertainty.result import BudgetEntry, UncertainValue
 
 __all__ = [
@@ -12,4 +12,5 @@ __all__ = [
     "UncertainValue",
     "numerical_tolerance",
     "propagate",
+    "validate_gum",
 ]

@@ -39,7 +39,7 @@ from checkvalve.derivatives import build_evaluator
 from checkvalve.uncertainty.inputs import UncertainInput, sample_inputs
 from checkvalve.uncertainty.result import BudgetEntry, UncertainValue
 
-__all__ = ["propagate", "METHODS", "numerical_tolerance"]
+__all__ = ["propagate", "METHODS", "numerical_tolerance", "validate_gum"]
 
 METHODS = ("eq31", "gum", "monte_carlo")
 _BUDGET_TRIALS = 100_000
@@ -51,6 +51,26 @@ def numerical_tolerance(u: float, ndig: int = 2) -> float:
         return 0.0
     exponent = math.floor(math.log10(u)) - (ndig - 1)
     return 0.5 * 10.0**exponent
+
+
+def validate_gum(gum_interval, mc_interval, mc_std, ndig: int = 2) -> dict:
+    """JCGM 101 section 8: the GUM interval is validated when both its endpoints lie within the numerical
+    tolerance (of ``mc_std`` to ``ndig`` digits, 7.9.2) of the Monte Carlo endpoints.
+
+    Returns ``d_low``, ``d_high`` (the endpoint differences), ``tolerance``, ``validated`` and ``ndig``.
+    """
+    mc_std = np.asarray(mc_std, dtype=float)
+    scalar = mc_std.ndim == 0
+    delta = _shape(_tolerances(mc_std, ndig), scalar)
+    d_low = np.abs(np.asarray(gum_interval[0]) - np.asarray(mc_interval[0]))
+    d_high = np.abs(np.asarray(gum_interval[1]) - np.asarray(mc_interval[1]))
+    return {
+        "d_low": _shape(np.atleast_1d(d_low), scalar),
+        "d_high": _shape(np.atleast_1d(d_high), scalar),
+        "tolerance": delta,
+        "validated": bool(np.all(np.maximum(d_low, d_high) <= delta)),
+        "ndig": ndig,
+    }
 
 
 def _as_inputs(inputs) -> list[UncertainInput]:
@@ -260,15 +280,7 @@ def _monte_carlo(f, items, y0, R, gum, level, trials, ndig, seed, max_trials, ve
         y = np.concatenate(batches)
     mean, std, low, high = _summaries(y, level)
     delta = _shape(_tolerances(std, ndig), scalar)
-    d_low = np.abs(gum.interval[0] - low)
-    d_high = np.abs(gum.interval[1] - high)
-    validation = {
-        "d_low": _shape(np.atleast_1d(d_low), scalar),
-        "d_high": _shape(np.atleast_1d(d_high), scalar),
-        "tolerance": delta,
-        "validated": bool(np.all(np.maximum(d_low, d_high) <= delta)),
-        "ndig": ndig,
-    }
+    validation = validate_gum(gum.interval, (low, high), std, ndig)
     entries = []
     if budget:
         n_b = min(y.shape[0], _BUDGET_TRIALS)
