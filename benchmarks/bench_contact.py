@@ -15,7 +15,8 @@ positions and 3 kPa on each pressure, seeds given below), delivery valve, one re
    window as extra unknowns), finite-difference Jacobian: success count and time.
 3. **Speed**: one valve, one revolution at 10 kHz, no profiles: our time and the ratio to single shooting.
 
-Run: ``python benchmarks/bench_contact.py [--seeds 6] [--starts 20] [--single-starts 20]``.
+Run: ``python benchmarks/bench_contact.py [--seeds 6] [--whole-seeds 3] [--starts 20] [--single-starts 20]``
+(the whole-revolution fits take minutes each: ``--whole-seeds 0`` leaves them out).
 """
 
 from __future__ import annotations
@@ -50,14 +51,16 @@ def traces(sim, seed, noise_x=3e-6, noise_p=3e3):
     return Traces(channels=ch, pump_speed_rpm=tr.pump_speed_rpm, source="simulated")
 
 
-def noise_handling(sim, pset, seeds):
+def noise_handling(sim, pset, seeds, whole_seeds):
     truth = {"k_seat": pset.delivery.k_seat, "c_seat": pset.delivery.c_seat}
     print(f"1. noise handling: delivery valve, 3 um / 3 kPa noise, one revolution, seeds 0-{seeds - 1}")
     head = f"   {'phases':10s}{'converged':>10s}{'k_seat err':>12s}{'cover':>7s}"
     print(head + f"{'c_seat err':>12s}{'cover':>7s}{'time':>8s}")
     for phases in ("firm", "position", "all"):
         # the whole revolution is slow (the switched contact): fewer seeds, at most 100 iterations
-        runs = seeds if phases != "all" else min(seeds, 3)
+        runs = seeds if phases != "all" else min(seeds, whole_seeds)
+        if runs == 0:
+            continue
         settings = cf.ContactSettings(phases=phases, max_iter=300 if phases != "all" else 100)
         errs, cover, ok, times = {n: [] for n in truth}, {n: 0 for n in truth}, 0, []
         for seed in range(runs):
@@ -174,12 +177,13 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=6)
     ap.add_argument("--starts", type=int, default=20)
     ap.add_argument("--single-starts", type=int, default=20)
+    ap.add_argument("--whole-seeds", type=int, default=3, help="seeds for the slow whole-revolution fit (0: skip)")
     ap.add_argument("--skip-noise", action="store_true")
     args = ap.parse_args(argv)
     pset = load_parameters()
     sim = PumpSimulator(pset)
     if not args.skip_noise:
-        noise_handling(sim, pset, args.seeds)
+        noise_handling(sim, pset, args.seeds, args.whole_seeds)
     robustness(sim, pset, args.starts, args.single_starts)
 
 
