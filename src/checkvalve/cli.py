@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -20,6 +21,7 @@ __all__ = ["main"]
 log = logging.getLogger("checkvalve")
 
 _MAX_REVOLUTIONS = 1_000  # about 1e6 samples at 10 kHz
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -140,6 +142,31 @@ def _build_parser() -> argparse.ArgumentParser:
     parameter_options(par)
 
     sub.add_parser("conditions", help="list the operating conditions")
+
+    def workflow_options(p):
+        p.add_argument("--out", default="reports", metavar="DIR", help="where results go (default reports/)")
+        p.add_argument(
+            "--samples", type=int, metavar="N", help="Monte Carlo samples per condition (default: the pump recipe's)"
+        )
+        p.add_argument(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="run the Monte Carlo solves on a Dask cluster (tcp://HOST:PORT) instead of local processes",
+        )
+        p.add_argument("--workers", type=int, metavar="N", help="local processes (default: one per core)")
+        p.add_argument("--force", action="store_true", help="ignore the cache: run every recipe again")
+
+    run = sub.add_parser(
+        "run", help="run one calibration recipe (and the recipes it needs, from the cache where unchanged)"
+    )
+    run.add_argument("recipe", metavar="RECIPE.toml", help="e.g. calibration/cd.toml")
+    workflow_options(run)
+    rep = sub.add_parser(
+        "report",
+        help="run every recipe in dependency order and write the uncertainty report (index.html, results.json)",
+    )
+    rep.add_argument("--recipes", default="calibration", metavar="DIR", help="recipe folder (default calibration/)")
+    workflow_options(rep)
     return parser
 
 
@@ -428,6 +455,70 @@ def _cmd_conditions(args) -> int:
     return 0
 
 
+def _workflow_context(args):
+    from pathlib import Path
+
+    from checkvalve.workflow import RunContext, print_progress
+
+    if args.samples is not None and args.samples < 2:
+        raise ParameterError(f"--samples must be at least 2, not {args.samples}")
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers must be at least 1, not {args.workers}")
+    return RunContext(
+        out_root=Path(args.out),
+        samples=args.samples,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        force=args.force,
+        progress=print_progress,
+    )
+
+
+def _print_stages(stages) -> None:
+    for st in stages.values():
+        where = "cached" if st.cached else f"{st.wall_time_s:.1f} s"
+        print(f"  {st.name:18s} {st.kind:11s} {st.status:8s} ({where}){'  ' + st.message if st.message else ''}")
+
+
+def _cmd_run(args) -> int:
+    from pathlib import Path
+
+    from checkvalve.recipes import load_recipes
+    from checkvalve.workflow import run_recipes
+
+    path = Path(args.recipe)
+    if not path.is_file():
+        raise ParameterError(f"{path}: no such recipe")
+    ctx = _workflow_context(args)
+    recipes = load_recipes(path.parent)
+    stages = run_recipes(recipes, [path.stem], ctx, strict_upstream=True)
+    _print_stages(stages)
+    target = stages[path.stem]
+    print(f"results in {target.out_dir}", file=sys.stderr)
+    return 0 if target.ok else 1
+
+
+def _cmd_report(args) -> int:
+    import time
+    from pathlib import Path
+
+    from checkvalve.recipes import load_recipes
+    from checkvalve.workflow import run_recipes, write_report
+
+    t0 = time.perf_counter()
+    ctx = _workflow_context(args)
+    recipes = load_recipes(args.recipes)
+    stages = run_recipes(recipes, None, ctx)
+    files = write_report(stages, Path(args.recipes), ctx, " ".join(["calibrate", *sys.argv[1:]]))
+    _print_stages(stages)
+    bad = [s.name for s in stages.values() if not s.ok]
+    print(f"wrote {', '.join(str(f) for f in files)} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    if bad:
+        print(f"calibrate: error: not every recipe succeeded: {', '.join(bad)} (see the report)", file=sys.stderr)
+        return 1
+    return 0
+
+
 _COMMANDS = {
     "simulate": _cmd_simulate,
     "cd": _cmd_cd,
@@ -436,6 +527,8 @@ _COMMANDS = {
     "contact": _cmd_contact,
     "params": _cmd_params,
     "conditions": _cmd_conditions,
+    "run": _cmd_run,
+    "report": _cmd_report,
 }
 
 
@@ -449,6 +542,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s", stream=sys.stderr
     )
+    # one BLAS thread per process: the solvers' matrices are small, and BLAS threads only fight over
+    # the two cores with the worker processes (the user's own setting wins)
+    for var in _THREAD_VARIABLES:
+        os.environ.setdefault(var, "1")
     try:
         return _COMMANDS[args.command](args)
     except CheckvalveError as exc:

@@ -1,0 +1,135 @@
+"""The calibrated model: the parameter set with the calibrated values, and their uncertainty as groups.
+
+Reads the results of earlier recipes (the JSON each calibration writes) and returns what
+:func:`checkvalve.prediction.propagate_to_predictions` takes:
+
+- **cd**: the four coefficients of Eq. 27 (and the Reynolds range of the data) into
+  ``discharge.*``; one group with the fit's covariance.
+- **contact**: the parameters whose profile interval is two-sided (``identifiable``; without profiles,
+  a Gauss-Newton relative error below 25 %) into
+  ``valve.<valve>.*``, with a group of their ``ln`` values (covariance from the Gauss-Newton standard
+  errors and correlations); when the positions came through a calibrated LTS scale factor, a second
+  group of one coordinate, ``ln s``, that moves them by the fit's ``d ln p / d ln s``. Parameters with a
+  one-sided interval or none keep the parameter set's value and are listed in ``held``: the data say
+  too little about them to carry a distribution.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from checkvalve.parameters import ParameterSet, with_values
+from checkvalve.prediction import CalibratedGroup
+
+__all__ = ["calibrated_model"]
+
+
+def _cd(stage) -> tuple[dict[str, float], list[CalibratedGroup]]:
+    from checkvalve.estimation.cd import CD_PARAMETER_NAMES, OVERLAY_KEYS
+
+    d = stage.data
+    order = d.get("parameter_order", list(CD_PARAMETER_NAMES))
+    values = {key: d["parameters"][n]["value"] for key, n in zip(OVERLAY_KEYS, order, strict=True)}
+    values["discharge.re_min"], values["discharge.re_max"] = d["reynolds_range"]
+    group = CalibratedGroup(
+        name=stage.name,
+        label="Cd correlation, Eq. 27 (flow bench)",
+        coordinates=tuple(order),
+        covariance=np.asarray(d["covariance"], dtype=float),
+        keys=OVERLAY_KEYS,
+        log=(False,) * len(OVERLAY_KEYS),
+        effect=np.eye(len(OVERLAY_KEYS)),
+    )
+    return values, [group]
+
+
+_WALD_MAX_RELATIVE = 0.25  # a fit without profiles: carried when its Gauss-Newton error is below this
+
+
+def _carried(p: dict) -> bool:
+    """Whether a fitted contact parameter is carried with a distribution: a two-sided profile interval,
+    or, where no profile was computed, a Gauss-Newton relative error below :data:`_WALD_MAX_RELATIVE`."""
+    if p["identifiability"] == "not_profiled":
+        return p["value"] > 0 and p["stderr"] / p["value"] < _WALD_MAX_RELATIVE
+    return p["identifiability"] == "identifiable"
+
+
+def _contact(stage) -> tuple[dict[str, float], list[CalibratedGroup], list[dict]]:
+    from checkvalve.estimation.contact import FREE_PARAMETERS
+
+    d = stage.data
+    valve = d["valve"]
+    order = d["parameter_order"]
+    corr = np.asarray(d["correlation"], dtype=float)
+    used, held = [], []
+    for i, n in enumerate(order):
+        p = d["parameters"][n]
+        key = FREE_PARAMETERS[n][1]
+        if _carried(p) and key and FREE_PARAMETERS[n][0] == "log":
+            used.append(i)
+        else:
+            held.append(
+                {
+                    "recipe": stage.name,
+                    "parameter": n,
+                    "key": key.format(v=valve) if key else None,
+                    "identifiability": p["identifiability"],
+                    "bound": p["bound"],
+                    "fitted": p["value"],
+                    "unit": p["unit"],
+                }
+            )
+    if not used:
+        return {}, [], held
+    names = [order[i] for i in used]
+    keys = tuple(FREE_PARAMETERS[n][1].format(v=valve) for n in names)
+    rel = np.array([d["parameters"][n]["stderr"] / d["parameters"][n]["value"] for n in names])
+    cov = corr[np.ix_(used, used)] * np.outer(rel, rel)
+    values = {k: d["parameters"][n]["value"] for k, n in zip(keys, names, strict=True)}
+    groups = [
+        CalibratedGroup(
+            name=stage.name,
+            label=f"{valve} contact fit (LTS traces)",
+            coordinates=tuple(f"ln {n}" for n in names),
+            covariance=cov,
+            keys=keys,
+            log=(True,) * len(keys),
+            effect=np.eye(len(keys)),
+        )
+    ]
+    scale = d.get("scale_factor")
+    if scale:
+        groups.append(
+            CalibratedGroup(
+                name=f"{stage.name}: LTS scale factor",
+                label=f"{valve} LTS scale factor (optics, Eqs. 29-41), through the contact fit",
+                coordinates=("ln s",),
+                covariance=np.array([[scale["u_relative"] ** 2]]),
+                keys=keys,
+                log=(True,) * len(keys),
+                effect=np.array([[scale["sensitivity"][n]] for n in names]),
+            )
+        )
+    return values, groups, held
+
+
+def calibrated_model(base: ParameterSet, stages: Sequence) -> tuple[ParameterSet, list[CalibratedGroup], list[dict]]:
+    """``base`` with the calibrated values of ``stages`` (cd and contact results), the uncertainty
+    groups, and the fitted parameters that are held at ``base`` (not identifiable on both sides)."""
+    values: dict[str, float] = {}
+    groups: list[CalibratedGroup] = []
+    held: list[dict] = []
+    for st in stages:
+        if st.kind == "cd":
+            v, g = _cd(st)
+        else:
+            v, g, h = _contact(st)
+            held += h
+        values.update(v)
+        groups += g
+    flat = base.flat()
+    for h in held:
+        h["used"] = flat.get(h["key"]) if h["key"] else None
+    return with_values(base, values, "calibrated"), groups, held

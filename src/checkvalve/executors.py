@@ -1,0 +1,49 @@
+"""Where the Monte Carlo solves run: local processes, or a Dask distributed cluster.
+
+Both give a ``concurrent.futures``-style executor (``submit`` returning futures), so the code that
+uses it does not know which it has. The numbers do not depend on the choice: every task is a pure
+function of its arguments (see :mod:`checkvalve.prediction`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from checkvalve.errors import ParameterError
+
+__all__ = ["open_executor"]
+
+_CONNECT_TIMEOUT_S = 10
+
+
+@contextmanager
+def open_executor(scheduler: str | None = None, workers: int | None = None) -> Iterator:
+    """An executor: a Dask ``Client(scheduler).get_executor()`` when ``scheduler`` is an address such as
+    ``tcp://HOST:PORT``, else a pool of ``workers`` local processes (default: one per core).
+
+    Local processes are started with ``spawn`` (a clean interpreter each; CasADi and CVODES state is
+    never forked), so a script that calls this must guard its entry point with
+    ``if __name__ == "__main__":``, as the ``calibrate`` command does.
+    """
+    if scheduler:
+        try:
+            from distributed import Client
+        except ImportError:  # pragma: no cover - distributed is a dependency
+            raise ParameterError("--scheduler needs the 'distributed' package (pip install distributed)") from None
+        try:
+            client = Client(scheduler, timeout=_CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ParameterError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler ({exc})") from None
+        try:
+            yield client.get_executor()
+        finally:
+            client.close()
+        return
+    from concurrent.futures import ProcessPoolExecutor
+
+    n = workers or os.cpu_count() or 1
+    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield pool

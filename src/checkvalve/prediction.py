@@ -1,0 +1,280 @@
+"""Calibrated uncertainty carried into the pump's predictions: Monte Carlo and first-order (GUM) side by side.
+
+The calibrated quantities enter as **groups** of coordinates with a joint covariance, each moving some
+parameter-set entries through a linear map in transformed space (``ln`` for the contact parameters,
+the plain value for the Cd coefficients)::
+
+    theta = theta_hat + sum_g L_g u_g,   u_g ~ N(0, Sigma_g),   value_k = exp(theta_k) or theta_k
+
+e.g. the Cd group (the four coefficients of Eq. 27, the covariance of the flow-bench fit, L = I), a
+contact group (ln k_seat and ln c_seat of the fit, L = I) and an LTS scale-factor group (one coordinate,
+the relative error of Eq. 41's factor, whose column of L is the fit's ``d ln p / d ln s``). Groups are
+independent of each other, so the GUM variance of a prediction is the sum of the groups' parts
+``c_g^T Sigma_g c_g``, which is the budget.
+
+- **Monte Carlo** (JCGM 101): ``samples`` draws of every ``u_g`` from one seeded generator, in the
+  calling process; each draw is a parameter set whose cyclic steady state is solved (warm-started from
+  the nominal periodic state) by whichever executor is given; 2.5 % and 97.5 % quantiles.
+- **GUM**: central differences along the principal directions of every ``Sigma_g`` with steps of one
+  standard deviation; ``y +- 1.96 u``; compared with the Monte Carlo interval by JCGM 101 section 8.
+
+The numbers depend on the seed and on nothing else: the draws are made here, and every solve starts
+from the same nominal state, whichever process or machine runs it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from checkvalve.errors import CheckvalveError
+from checkvalve.parameters import OperatingCondition, ParameterSet, with_values
+from checkvalve.uncertainty import validate_gum
+
+__all__ = ["CalibratedGroup", "PREDICTIONS", "prediction_values", "propagate_to_predictions"]
+
+_CC = 1e6  # m^3 -> cm^3
+
+#: prediction name -> (label, unit, how to read it from a SimulationResult, unrounded)
+PREDICTIONS: dict[str, tuple[str, str, Callable]] = {
+    "delivery": ("delivery per revolution", "cc/rev", lambda r: _CC * r.metrics["delivery_m3"]),
+    "volumetric_efficiency": (
+        "volumetric efficiency",
+        "%",
+        lambda r: 100.0 * r.metrics["delivery_m3"] / r.displaced_volume,
+    ),
+    "backflow_inlet": ("inlet backflow", "cc/rev", lambda r: _CC * r.metrics["backflow_m3"]["inlet"]),
+    "backflow_delivery": ("delivery backflow", "cc/rev", lambda r: _CC * r.metrics["backflow_m3"]["delivery"]),
+    "closes_inlet": ("inlet valve closes", "deg ATDC", lambda r: r.metrics["valve_timing"]["inlet"].closes),
+    "closes_delivery": ("delivery valve closes", "deg ATDC", lambda r: r.metrics["valve_timing"]["delivery"].closes),
+}
+_Z95 = 1.959963984540054
+_BOOTSTRAP = 200
+
+
+@dataclass(frozen=True)
+class CalibratedGroup:
+    """One calibration's uncertain coordinates: their covariance and how they move parameter-set entries.
+
+    ``effect[k]`` maps the coordinates to the transformed entry ``keys[k]`` (a row of ``L_g``);
+    ``log[k]`` says whether that entry is moved in ``ln`` (relative) or in value.
+    """
+
+    name: str
+    label: str
+    coordinates: tuple[str, ...]
+    covariance: np.ndarray
+    keys: tuple[str, ...]
+    log: tuple[bool, ...]
+    effect: np.ndarray  # (len(keys), len(coordinates))
+
+    def principal(self) -> tuple[np.ndarray, np.ndarray]:
+        """Standard deviations and unit directions of the principal axes of the covariance."""
+        lam, vec = np.linalg.eigh(np.asarray(self.covariance, dtype=float))
+        return np.sqrt(np.clip(lam, 0.0, None)), vec
+
+
+def _moved(pset: ParameterSet, groups: Sequence[CalibratedGroup], shifts: Sequence[np.ndarray]) -> dict[str, float]:
+    """Parameter-set entries after moving each group's coordinates by ``shifts[g]``."""
+    flat = pset.flat()
+    theta: dict[str, float] = {}
+    is_log: dict[str, bool] = {}
+    for g, u in zip(groups, shifts, strict=True):
+        for key, log, dk in zip(g.keys, g.log, g.effect @ u, strict=True):
+            theta[key] = theta.get(key, 0.0) + float(dk)
+            is_log[key] = log
+    return {k: flat[k] * math.exp(dk) if is_log[k] else flat[k] + dk for k, dk in theta.items()}
+
+
+def prediction_values(result) -> dict[str, float | None]:
+    """The predicted quantities of one cyclic steady state (a ``SimulationResult``), unrounded."""
+    return {name: (None if (v := read(result)) is None else float(v)) for name, (_, _, read) in PREDICTIONS.items()}
+
+
+# ----------------------------------------------------------------------------------------------
+# the work a process does (module level, so that process pools and Dask workers can import it)
+# ----------------------------------------------------------------------------------------------
+
+
+def solve_points(task: tuple) -> list[dict | str]:
+    """Cyclic steady states of one condition at several parameter points (one executor task).
+
+    ``task = (pset, condition, points, z0, vo_area)``; each point is a dict of entries to replace.
+    Returns per point the predicted quantities, or a one-line reason where the point is not a valid
+    parameter set or its periodic solution did not converge.
+    """
+    from checkvalve.simulation import PumpSimulator
+
+    pset, condition, points, z0, vo_area = task
+    out: list[dict | str] = []
+    for values in points:
+        try:
+            sim = PumpSimulator(with_values(pset, values, "monte carlo sample"))
+            result = sim.steady_state(condition, z_guess=z0, vo_guess=vo_area)
+        except CheckvalveError as exc:
+            out.append(str(exc))
+            continue
+        if not result.periodic.converged:
+            out.append("periodic solution not converged")
+            continue
+        out.append(prediction_values(result))
+    return out
+
+
+def _run(executor, tasks: list[tuple], progress: Callable[[int, int], None] | None) -> list[list]:
+    from concurrent.futures import as_completed
+
+    futures = {executor.submit(solve_points, t): i for i, t in enumerate(tasks)}
+    results: list[list | None] = [None] * len(tasks)
+    done_points, total = 0, sum(len(t[2]) for t in tasks)
+    for fut in as_completed(futures):
+        i = futures[fut]
+        results[i] = fut.result()
+        done_points += len(tasks[i][2])
+        if progress:
+            progress(done_points, total)
+    return results  # type: ignore[return-value]
+
+
+# ----------------------------------------------------------------------------------------------
+# the propagation
+# ----------------------------------------------------------------------------------------------
+
+
+def _draws(groups: Sequence[CalibratedGroup], samples: int, seed: int) -> list[list[np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    per_group = []
+    for g in groups:
+        sd, vec = g.principal()
+        z = rng.standard_normal((samples, len(g.coordinates)))
+        per_group.append((z * sd) @ vec.T)
+    return [[per_group[gi][s] for gi in range(len(groups))] for s in range(samples)]
+
+
+def _gum_points(groups: Sequence[CalibratedGroup]) -> list[tuple[int, int, float, list[np.ndarray]]]:
+    """(group, principal axis, its standard deviation, shifts) for the +sd and -sd points of each axis."""
+    pts = []
+    for gi, g in enumerate(groups):
+        sd, vec = g.principal()
+        for a in range(len(g.coordinates)):
+            if sd[a] == 0.0:
+                continue
+            for sign in (1.0, -1.0):
+                shifts = [np.zeros(len(h.coordinates)) for h in groups]
+                shifts[gi] = sign * sd[a] * vec[:, a]
+                pts.append((gi, a, float(sd[a]), shifts))
+    return pts
+
+
+def _bootstrap_se(y: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+    idx = rng.integers(0, y.size, (_BOOTSTRAP, y.size))
+    q = np.quantile(y[idx], [0.025, 0.975], axis=1)
+    return float(np.std(q[0], ddof=1)), float(np.std(q[1], ddof=1))
+
+
+def _summary(name, y0, mc, gum_c, groups, gum_index, rng) -> dict:
+    label, unit, _ = PREDICTIONS[name]
+    out: dict = {"label": label, "unit": unit, "nominal": y0}
+    y = np.array([v for v in mc if v is not None], dtype=float)
+    # GUM: u^2 = sum over groups of sum over principal axes (c_a sd_a)^2
+    parts = {g.name: 0.0 for g in groups}
+    for (gi, _a, _sd), c_sd in zip(gum_index, gum_c, strict=True):
+        parts[groups[gi].name] += c_sd**2
+    u = math.sqrt(sum(parts.values()))
+    out["gum"] = {
+        "u": u,
+        "ci95": [y0 - _Z95 * u, y0 + _Z95 * u],
+        "budget_share": {k: (v / u**2 if u > 0 else 0.0) for k, v in parts.items()},
+        "budget_u": {k: math.sqrt(v) for k, v in parts.items()},
+    }
+    if y.size >= 2:
+        lo, hi = np.quantile(y, [0.025, 0.975])
+        se_lo, se_hi = _bootstrap_se(y, rng)
+        std = float(np.std(y, ddof=1))
+        check = validate_gum(out["gum"]["ci95"], (lo, hi), std, ndig=2)
+        out["monte_carlo"] = {
+            "mean": float(np.mean(y)),
+            "std": std,
+            "ci95": [float(lo), float(hi)],
+            "ci95_endpoint_se": [se_lo, se_hi],
+            "samples": int(y.size),
+            "contains_nominal": bool(lo <= y0 <= hi),
+        }
+        check["within_sampling_noise"] = bool(check["d_low"] <= 2 * se_lo and check["d_high"] <= 2 * se_hi)
+        out["jcgm101_section8"] = {k: (float(v) if not isinstance(v, bool) else v) for k, v in check.items()}
+        out["values"] = y.tolist()
+    else:
+        out["monte_carlo"] = None
+        out["jcgm101_section8"] = None
+    return out
+
+
+def propagate_to_predictions(
+    pset: ParameterSet,
+    groups: Sequence[CalibratedGroup],
+    conditions: Sequence[OperatingCondition],
+    samples: int,
+    seed: int,
+    executor,
+    progress: Callable[[int, int], None] | None = None,
+    batch: int = 4,
+) -> dict:
+    """Monte Carlo and GUM uncertainty of the predictions at each condition (see the module docstring).
+
+    ``pset`` holds the calibrated nominal values; ``executor`` is any ``concurrent.futures``-style
+    executor (a process pool, or a Dask ``Client.get_executor()``). Returns a JSON-ready dict keyed by
+    condition name, plus ``nominal`` results (``SimulationResult`` objects, not serialised) for plots.
+    """
+    from checkvalve.errors import SolverError
+    from checkvalve.simulation import PumpSimulator
+
+    if samples < 2:
+        raise ValueError(f"samples must be at least 2, not {samples}")
+    sim = PumpSimulator(pset)
+    nominal = {}
+    for c in conditions:
+        r = sim.steady_state(c)
+        if not r.periodic.converged:
+            raise SolverError(f"condition {c.name}: the nominal cyclic steady state did not converge")
+        nominal[c.name] = r
+    draws = _draws(groups, samples, seed)
+    gum_pts = _gum_points(groups)
+    points = [_moved(pset, groups, s) for _, _, _, s in gum_pts] + [_moved(pset, groups, s) for s in draws]
+    tasks, owners = [], []
+    for c in conditions:
+        r = nominal[c.name]
+        for i in range(0, len(points), batch):
+            tasks.append((pset, c, points[i : i + batch], r.periodic.z0, r.periodic.vo_area))
+            owners.append(c.name)
+    results = _run(executor, tasks, progress)
+    per_condition: dict[str, list] = {c.name: [] for c in conditions}
+    for owner, res in zip(owners, results, strict=True):
+        per_condition[owner].extend(res)
+    rng = np.random.default_rng(seed + 1)
+    out: dict = {"conditions": {}, "samples": samples, "seed": seed, "gum_points": len(gum_pts)}
+    gum_index = [(gi, a, sd) for gi, a, sd, _ in gum_pts[::2]]
+    for c in conditions:
+        res = per_condition[c.name]
+        gum_res, mc_res = res[: len(gum_pts)], res[len(gum_pts) :]
+        failures = [r for r in res if isinstance(r, str)]
+        y0s = prediction_values(nominal[c.name])
+        entry: dict = {"failed_points": len(failures), "failure_reasons": sorted(set(failures))[:5], "predictions": {}}
+        for name in PREDICTIONS:
+            y0 = y0s[name]
+            if y0 is None:
+                continue
+            gum_c = []
+            for k in range(0, len(gum_res), 2):
+                plus, minus = gum_res[k], gum_res[k + 1]
+                if isinstance(plus, str) or isinstance(minus, str) or plus[name] is None or minus[name] is None:
+                    gum_c.append(float("nan"))
+                else:
+                    gum_c.append((plus[name] - minus[name]) / 2.0)  # c * sd: the step is one sd
+            mc = [r[name] for r in mc_res if not isinstance(r, str)]
+            entry["predictions"][name] = _summary(name, y0, mc, gum_c, groups, gum_index, rng)
+        out["conditions"][c.name] = entry
+    out["nominal"] = nominal
+    return out

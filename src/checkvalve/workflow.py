@@ -1,0 +1,545 @@
+"""Recipes run in dependency order, each result cached under the content hash of its inputs.
+
+``run_recipes`` is what ``calibrate run`` and ``calibrate report`` call. Each recipe writes into
+``<out>/<recipe name>/``: the files of its calibration (the same functions as the single-purpose
+subcommands) and ``stage.json``, the record of the run (status, hash, files, timing, provenance).
+A recipe whose hash (recipe text, input files' bytes, the hashes of the results it reads, the code
+version, and the command-line options that change numbers) matches its record is not run again.
+
+Statuses: ``ok``; ``failed`` (the fit ran and did not converge, or a solver failed: the page and the
+JSON show it, never as a result); ``skipped`` (an input recipe failed). Bad input (a missing column, a
+NaN, a bad key) is not a status: it stops the run with a one-line error naming the recipe.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import multiprocessing
+import os
+import platform
+import shutil
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from checkvalve import __version__
+from checkvalve.errors import CheckvalveError, OutputExistsError, ParameterError
+from checkvalve.recipes import Recipe, contact_bounds, content_hash, dependency_order
+
+__all__ = ["StageResult", "RunContext", "run_recipes", "build_results", "write_report", "print_progress"]
+
+log = logging.getLogger(__name__)
+
+_RECORD = "stage.json"
+#: the main result file of each kind, inside the recipe's folder
+RESULT_FILE = {
+    "refractive": "refractive.json",
+    "lts": "lts.json",
+    "cd": "cd_fit.json",
+    "contact": "contact_fit.json",
+    "pump": "pump.json",
+}
+
+
+@dataclass(frozen=True)
+class StageResult:
+    """One recipe's run (or its cached record) and its main result, loaded."""
+
+    name: str
+    kind: str
+    status: str
+    hash: str
+    message: str
+    out_dir: Path
+    files: tuple[str, ...]
+    wall_time_s: float
+    created: str
+    cached: bool = False
+    inputs: dict = field(default_factory=dict)  # key -> [{"path", "sha256"}]
+    data: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def record(self) -> dict:
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "status": self.status,
+            "hash": self.hash,
+            "message": self.message,
+            "files": list(self.files),
+            "wall_time_s": self.wall_time_s,
+            "created": self.created,
+            "inputs": self.inputs,
+            "checkvalve": __version__,
+        }
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """What the command line adds: where results go, options that change numbers, progress, executor."""
+
+    out_root: Path = Path("reports")
+    samples: int | None = None  # overrides the pump recipe's predictions.samples
+    scheduler: str | None = None
+    workers: int | None = None
+    force: bool = False  # ignore the cache
+    progress: Callable[[str], None] | None = None
+
+    def say(self, message: str) -> None:
+        if self.progress:
+            self.progress(message)
+        log.info(message)
+
+
+def _now() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+
+
+def _load_record(out: Path, digest: str) -> StageResult | None:
+    path = out / _RECORD
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    if rec.get("hash") != digest or not all((out / f).is_file() for f in rec.get("files", [])):
+        return None
+    data = {}
+    main = RESULT_FILE.get(rec.get("kind"))
+    if main and (out / main).is_file():
+        data = json.loads((out / main).read_text())
+    return StageResult(
+        name=rec["name"],
+        kind=rec["kind"],
+        status=rec["status"],
+        hash=digest,
+        message=rec.get("message", ""),
+        out_dir=out,
+        files=tuple(rec.get("files", [])),
+        wall_time_s=float(rec.get("wall_time_s", 0.0)),
+        created=rec.get("created", ""),
+        cached=True,
+        inputs=rec.get("inputs", {}),
+        data=data,
+    )
+
+
+def _clear(out: Path) -> None:
+    """Remove an earlier run's files of this recipe: its folder belongs to the cache, but only a folder
+    that holds a stage record (or nothing) is taken for one."""
+    if not out.exists():
+        return
+    if not out.is_dir() or (any(out.iterdir()) and not (out / _RECORD).is_file()):
+        raise OutputExistsError(f"{out}: exists and is not a checkvalve result folder (no {_RECORD}); not touching it")
+    shutil.rmtree(out)
+
+
+# ----------------------------------------------------------------------------------------------
+# the kinds
+# ----------------------------------------------------------------------------------------------
+
+
+def _run_refractive(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
+    from checkvalve.pipeline import calibrate_refractive
+
+    run = calibrate_refractive(r.file("inputs.data"), out, r.get("options.trials"), r.get("options.seed", 0), True)
+    return run.files, True, ""
+
+
+def _run_lts(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
+    from checkvalve.pipeline import calibrate_lts_geometry
+
+    src = r.get("inputs.indices_from")
+    indices = inputs[src].out_dir / RESULT_FILE["refractive"] if src else None
+    run = calibrate_lts_geometry(
+        r.file("inputs.data"), out, indices, r.get("options.trials"), r.get("options.seed", 0), force=True
+    )
+    return run.files, True, ""
+
+
+def _run_cd(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
+    from checkvalve.pipeline import calibrate_cd
+
+    run = calibrate_cd(
+        r.file("inputs.data"),
+        out,
+        overlays=r.files.get("inputs.params", ()),
+        columns=r.get("inputs.columns"),
+        loss=r.get("fit.loss", "linear"),
+        starts=r.get("fit.starts", 8),
+        drop_invalid=r.get("fit.drop_invalid", False),
+        absolute_sigma=r.get("fit.absolute_sigma", False),
+        force=True,
+    )
+    fit = run.result.fit
+    return run.files, fit.success, "" if fit.success else f"the Cd fit did not converge: {fit.message}"
+
+
+def _run_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
+    from checkvalve.estimation.contact import ContactSettings
+    from checkvalve.pipeline import calibrate_contact
+
+    src = r.get("inputs.lts_from")
+    settings = ContactSettings(
+        phases=r.get("options.phases", "firm"),
+        phase_average=r.get("options.phase_average", False),
+        max_iter=r.get("options.max_iter", 500),
+        bounds=contact_bounds(r),
+    )
+    run = calibrate_contact(
+        r.files["inputs.traces"],
+        r.get("fit.valve"),
+        free=r.get("fit.free"),
+        overlays=r.files.get("inputs.params", ()),
+        out_dir=out,
+        lts=inputs[src].out_dir / RESULT_FILE["lts"] if src else None,
+        settings=settings,
+        profiles=r.get("options.profiles", True),
+        force=True,
+        progress=lambda m: ctx.say(f"{r.name}: {m}"),
+    )
+    return run.files, True, ""
+
+
+def _run_pump(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
+    from checkvalve.calibrated import calibrated_model
+    from checkvalve.executors import open_executor
+    from checkvalve.io.output import write_files
+    from checkvalve.parameters import load_condition, load_parameters
+    from checkvalve.prediction import propagate_to_predictions
+    from checkvalve.report.pump import plot_budgets, plot_prediction_histograms, plot_pressures, plot_valve_flows
+
+    base = load_parameters(overlays=r.files.get("inputs.params", ()))
+    pset, groups, held = calibrated_model(base, [inputs[n] for n in r.needs["inputs.calibrations"]])
+    conditions = [load_condition(c) for c in r.get("predictions.conditions")]
+    samples = ctx.samples or r.get("predictions.samples", 200)
+    seed = r.get("predictions.seed", 0)
+    t0 = time.perf_counter()
+    last = [0.0]
+
+    def progress(done: int, total: int) -> None:
+        now = time.perf_counter()
+        if done == total or now - last[0] > 5.0:
+            last[0] = now
+            ctx.say(f"{r.name}: {done}/{total} cyclic steady states ({now - t0:.0f} s)")
+
+    ctx.say(
+        f"{r.name}: {samples} Monte Carlo samples x {len(conditions)} conditions on "
+        + (ctx.scheduler or f"{ctx.workers or 'all'} local process(es)")
+    )
+    with open_executor(ctx.scheduler, ctx.workers) as executor:
+        result = propagate_to_predictions(pset, groups, conditions, samples, seed, executor, progress)
+    nominal = result.pop("nominal")
+    result["groups"] = [
+        {
+            "name": g.name,
+            "label": g.label,
+            "coordinates": list(g.coordinates),
+            "std": np.sqrt(np.diag(g.covariance)).tolist(),
+            "keys": list(g.keys),
+        }
+        for g in groups
+    ]
+    result["held_fixed"] = held
+    result["stiction_film_h_m"] = pset.disc.film_thickness
+    result["nominal"] = {name: res.to_dict() for name, res in nominal.items()}
+    result["calibrated_values"] = {k: v for k, v in pset.flat().items() if any(k in g.keys for g in groups)}
+    result["wall_time_s"] = time.perf_counter() - t0
+    writers = {
+        out / RESULT_FILE["pump"]: lambda p: p.write_text(json.dumps(_finite(result), indent=1)),
+        out / "pump_pressures.png": lambda p: plot_pressures(nominal, p),
+        out / "pump_valve_flows.png": lambda p: plot_valve_flows(nominal, p),
+        out / "pump_histograms.png": lambda p: plot_prediction_histograms(result, p),
+        out / "pump_budgets.png": lambda p: plot_budgets(result, p),
+    }
+    return write_files(writers, overwrite=True), True, ""
+
+
+_RUNNERS = {
+    "refractive": _run_refractive,
+    "lts": _run_lts,
+    "cd": _run_cd,
+    "contact": _run_contact,
+    "pump": _run_pump,
+}
+
+
+def _finite(obj):
+    """JSON-safe: NaN and infinities as null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+# ----------------------------------------------------------------------------------------------
+# running
+# ----------------------------------------------------------------------------------------------
+
+
+def _extra(recipe: Recipe, ctx: RunContext) -> dict:
+    return {"samples": ctx.samples} if recipe.kind == "pump" and ctx.samples else {}
+
+
+def print_progress(message: str) -> None:
+    """Progress on stderr (what the command line shows; module level, so that worker processes can use it)."""
+    print(f"  {message}", file=sys.stderr, flush=True)
+
+
+def _execute(recipe: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
+    """Run one recipe: (files, ok, message, wall time). Bad input raises, naming the recipe."""
+    t0 = time.perf_counter()
+    try:
+        files, ok, message = _RUNNERS[recipe.kind](recipe, out, inputs, ctx)
+    except CheckvalveError as exc:
+        if exc.exit_code == 2:  # bad input: stop, naming the recipe
+            raise type(exc)(f"{recipe.path}: {exc}") from None
+        files, ok, message = (), False, str(exc)
+    return tuple(Path(f).name for f in files), ok, message, time.perf_counter() - t0
+
+
+def _execute_all(recipes: Sequence[Recipe], ctx: RunContext, done: Mapping[str, StageResult]) -> list[tuple]:
+    """Run independent recipes: side by side in processes when there are several and more than one
+    core is allowed (the contact fits of the two valves), else one after the other. The pump recipe
+    always runs here: it has a process pool (or a cluster) of its own."""
+    inputs = [{n: done[n] for n in r.upstream()} for r in recipes]
+    side_by_side = [r for r in recipes if r.kind != "pump"]
+    n = min(len(side_by_side), ctx.workers or os.cpu_count() or 1)
+    if n < 2:
+        return [_execute(r, ctx.out_root / r.name, i, ctx) for r, i in zip(recipes, inputs, strict=True)]
+    from concurrent.futures import ProcessPoolExecutor
+
+    child = replace(ctx, progress=print_progress if ctx.progress else None)
+    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [
+            pool.submit(_execute, r, ctx.out_root / r.name, i, child) if r.kind != "pump" else None
+            for r, i in zip(recipes, inputs, strict=True)
+        ]
+        return [
+            f.result() if f is not None else _execute(r, ctx.out_root / r.name, i, ctx)
+            for f, r, i in zip(futures, recipes, inputs, strict=True)
+        ]
+
+
+def run_recipes(
+    recipes: Mapping[str, Recipe],
+    targets: Sequence[str] | None = None,
+    ctx: RunContext | None = None,
+    strict_upstream: bool = False,
+) -> dict[str, StageResult]:
+    """Run ``targets`` (default: every recipe) and what they need, in dependency order, from the cache
+    where the inputs are unchanged. Returns the stages by name, in the order they finished.
+
+    Recipes whose inputs are all done run together (see :func:`_execute_all`).
+    ``strict_upstream``: an input recipe that failed raises :class:`ParameterError` naming the recipe
+    and the key (``calibrate run``); otherwise the recipe is recorded as ``skipped`` (``calibrate report``).
+    """
+    ctx = ctx or RunContext()
+    done: dict[str, StageResult] = {}
+    pending = dependency_order(recipes, list(targets) if targets else None)
+    while pending:
+        wave = [n for n in pending if all(u in done for u in recipes[n].upstream())]
+        pending = [n for n in pending if n not in wave]
+        to_run: list[tuple[Recipe, str]] = []
+        for name in wave:
+            r = recipes[name]
+            out = ctx.out_root / name
+            digest = content_hash(r, {n: done[n].hash for n in r.upstream()}, _extra(r, ctx))
+            bad = [(k, n) for k, names in r.needs.items() for n in names if not done[n].ok]
+            if bad:
+                key, n = bad[0]
+                why = f"the earlier result {n!r} {done[n].status}" + (f": {done[n].message}" if done[n].message else "")
+                if strict_upstream:
+                    raise r.error(key, why)
+                done[name] = StageResult(name, r.kind, "skipped", digest, why, out, (), 0.0, _now())
+                ctx.say(f"{name}: skipped ({why})")
+                continue
+            cached = None if ctx.force else _load_record(out, digest)
+            if cached is not None:
+                done[name] = cached
+                ctx.say(f"{name}: {cached.status} (cached, inputs unchanged; {cached.wall_time_s:.1f} s when it ran)")
+                continue
+            _clear(out)
+            ctx.say(f"{name}: running ({r.kind})")
+            to_run.append((r, digest))
+        outcomes = _execute_all([r for r, _ in to_run], ctx, done)
+        for (r, digest), (files, ok, message, wall) in zip(to_run, outcomes, strict=True):
+            out = ctx.out_root / r.name
+            stage = StageResult(
+                name=r.name,
+                kind=r.kind,
+                status="ok" if ok else "failed",
+                hash=digest,
+                message=message,
+                out_dir=out,
+                files=files,
+                wall_time_s=wall,
+                created=_now(),
+                inputs=input_files(r),
+            )
+            out.mkdir(parents=True, exist_ok=True)
+            (out / _RECORD).write_text(json.dumps(stage.record(), indent=2))
+            main = out / RESULT_FILE[r.kind]
+            data = json.loads(main.read_text()) if main.is_file() else {}
+            done[r.name] = replace(stage, data=data)
+            ctx.say(f"{r.name}: {stage.status} in {wall:.1f} s" + (f" ({message})" if message else ""))
+    return done
+
+
+def input_files(recipe: Recipe) -> dict[str, list[dict[str, str]]]:
+    """The recipe's input files with their SHA-256, for the provenance."""
+    from checkvalve.recipes import file_sha256
+
+    return {k: [{"path": str(p), "sha256": file_sha256(p)} for p in ps] for k, ps in recipe.files.items()}
+
+
+def versions() -> dict[str, str]:
+    """Versions of checkvalve, Python and the numerical libraries, for the provenance."""
+    import casadi
+    import scipy
+
+    return {
+        "checkvalve": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "casadi": casadi.__version__,
+        "platform": platform.platform(),
+    }
+
+
+def require_targets(recipes: Mapping[str, Recipe], targets: Sequence[str]) -> None:
+    for t in targets:
+        if t not in recipes:
+            raise ParameterError(f"no recipe {t!r} (recipes: {', '.join(recipes)})")
+
+
+# ----------------------------------------------------------------------------------------------
+# the report
+# ----------------------------------------------------------------------------------------------
+
+#: a neglected force below this fraction of the largest pressure force counts as negligible
+NEGLIGIBLE_FORCE_RATIO = 0.05
+
+
+def _summary(stages: Mapping[str, StageResult]) -> dict[str, dict[str, str]]:
+    """The key numbers, formatted with their standard uncertainty, for the top of the page."""
+    out: dict[str, dict[str, str]] = {}
+    for name, st in stages.items():
+        d = st.data
+        if not st.ok or not d:
+            out[f"{name}"] = {"value": st.status + (f": {st.message}" if st.message else ""), "source": name}
+            continue
+        if st.kind == "refractive":
+            for mat in ("hydraulic_oil", "acrylic"):
+                if mat in d["materials"]:
+                    m = d["materials"][mat]
+                    out[f"refractive index, {mat}"] = {
+                        "value": f"{m['n']:.5f} ± {m['monte_carlo']['std']:.2g}",
+                        "source": name,
+                    }
+        elif st.kind == "lts":
+            for man, m in d["manifolds"].items():
+                out[f"LTS scale factor, {man}"] = {
+                    "value": f"{m['scale_factor_mm_per_v']:.5g} ± {m['monte_carlo']['std']:.2g} mm/V "
+                    f"({m['monte_carlo']['std_percent']:.2g} %)",
+                    "source": name,
+                }
+        elif st.kind == "cd":
+            for n, p in d["parameters"].items():
+                out[f"Cd correlation {n}"] = {"value": f"{p['value']:.5g} ± {p['stderr']:.2g}", "source": name}
+        elif st.kind == "contact":
+            total = (d.get("scale_factor") or {}).get("stderr_with_scale", {})
+            for n in d["parameter_order"]:
+                p = d["parameters"][n]
+                label = f"{d['valve']} {n}"
+                if p["identifiability"] == "identifiable":
+                    u = total.get(n, p["stderr"])
+                    out[label] = {"value": f"{p['value']:.5g} ± {u:.2g} {p['unit']}", "source": name}
+                else:
+                    bound = f" (bound {p['bound']:.3g} {p['unit']})" if p["bound"] else ""
+                    out[label] = {"value": f"{p['identifiability']}{bound}", "source": name}
+        elif st.kind == "pump":
+            for c, entry in d["conditions"].items():
+                p = entry["predictions"]["delivery"]
+                mc = p["monte_carlo"]
+                interval = f", 95 % [{mc['ci95'][0]:.5g}, {mc['ci95'][1]:.5g}]" if mc else ""
+                out[f"delivery, {c}"] = {"value": f"{p['nominal']:.5g} cc/rev{interval}", "source": name}
+    return out
+
+
+def _force_budget(stages: Mapping[str, StageResult]) -> dict | None:
+    """The largest |F| of each force term while the disc is between seat and stop, against the pressure
+    force over the same phase, per condition and valve: does the paper's Section 5 claim hold here?"""
+    pump = next((s for s in stages.values() if s.kind == "pump" and s.ok and s.data), None)
+    if pump is None:
+        return None
+    conditions = {}
+    for c, nominal in pump.data["nominal"].items():
+        conditions[c] = {}
+        for v, terms in nominal["force_budget_open_n"].items():
+            pressure = terms["pressure"]
+            flow = max(terms["steady_flow"], terms["transient_flow"])
+            conditions[c][v] = {
+                "pressure": pressure,
+                "stiction": terms["stiction"],
+                "steady_flow": terms["steady_flow"],
+                "transient_flow": terms["transient_flow"],
+                "stiction_ratio": terms["stiction"] / pressure,
+                "flow_ratio": flow / pressure,
+                "stiction_negligible": bool(terms["stiction"] < NEGLIGIBLE_FORCE_RATIO * pressure),
+                "flow_forces_negligible": bool(flow < NEGLIGIBLE_FORCE_RATIO * pressure),
+            }
+    return {
+        "threshold": NEGLIGIBLE_FORCE_RATIO,
+        "paper": {"steady_flow_n": 0.2, "transient_flow_n": 2.2, "pressure_n_above": 85.0},
+        "stiction_film_h_m": pump.data.get("stiction_film_h_m"),
+        "conditions": conditions,
+    }
+
+
+def build_results(stages: Mapping[str, StageResult], recipes_dir: Path, command: str) -> dict:
+    """``results.json``: every stage's record and result, the summary, the force budget, provenance."""
+    return _finite(
+        {
+            "title": "checkvalve calibration report",
+            "created": _now(),
+            "command": command,
+            "recipes": str(recipes_dir),
+            "status": "ok" if all(s.ok for s in stages.values()) else "failed",
+            "versions": versions(),
+            "summary": _summary(stages),
+            "force_budget": _force_budget(stages),
+            "stages": {n: {**s.record(), "cached": s.cached, "data": s.data} for n, s in stages.items()},
+            "figures": {n: [f"{n}/{f}" for f in s.files if f.endswith(".png")] for n, s in stages.items()},
+        }
+    )
+
+
+def write_report(stages: Mapping[str, StageResult], recipes_dir: Path, ctx: RunContext, command: str) -> list[Path]:
+    """Write ``index.html`` and ``results.json`` into ``ctx.out_root`` (both or neither)."""
+    from checkvalve.io.output import write_files
+    from checkvalve.report.html import render_page
+
+    results = build_results(stages, recipes_dir, command)
+    page = render_page(results, ctx.out_root)
+    root = ctx.out_root
+    return write_files(
+        {
+            root / "results.json": lambda p: p.write_text(json.dumps(results, indent=1)),
+            root / "index.html": lambda p: p.write_text(page, encoding="utf-8"),
+        },
+        overwrite=True,
+    )

@@ -1,0 +1,172 @@
+"""``calibrate run`` and ``calibrate report`` end to end on a reduced copy of the shipped recipes
+(one trace file per contact fit, no profiles, 6 Monte Carlo samples, one condition), the cache, the
+failure paths, and the page in a real browser (headless Chromium)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from checkvalve.cli import main
+from tests.conftest import REPO
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def reduced_recipes(folder: Path) -> Path:
+    folder.mkdir(parents=True)
+    for p in (REPO / "calibration").glob("*.toml"):
+        text = p.read_text().replace('"../datasets/', f'"{REPO}/datasets/')
+        text = text.replace(
+            f'traces = ["{REPO}/datasets/lts_baseline.h5", "{REPO}/datasets/lts_high_pressure.h5", '
+            f'"{REPO}/datasets/lts_high_speed.h5"]',
+            f'traces = ["{REPO}/datasets/lts_baseline.h5"]',
+        )
+        text = text.replace("profiles = true", "profiles = false")
+        text = text.replace('conditions = ["baseline", "high_pressure", "high_speed"]', 'conditions = ["baseline"]')
+        text = text.replace("samples = 100", "samples = 6")
+        (folder / p.name).write_text(text)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    root = tmp_path_factory.mktemp("report")
+    recipes = reduced_recipes(root / "calibration")
+    out = root / "reports"
+    code = main(["report", "--recipes", str(recipes), "--out", str(out), "--workers", "2"])
+    return code, recipes, out
+
+
+def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
+    code, _, out = report
+    assert code == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["status"] == "ok"
+    assert set(results["stages"]) == {"refractive", "lts", "cd", "contact_inlet", "contact_delivery", "pump"}
+    assert all(not s["cached"] for s in results["stages"].values())
+    pump = results["stages"]["pump"]["data"]
+    delivery = pump["conditions"]["baseline"]["predictions"]["delivery"]
+    assert delivery["monte_carlo"]["samples"] == 6
+    # the calibrated delivery-seat parameters and their scale-factor group are what is sampled
+    assert [g["name"] for g in pump["groups"]] == ["cd", "contact_delivery", "contact_delivery: LTS scale factor"]
+    # the scale factor's uncertainty reaches the contact parameters: d ln k / d ln s is about -1
+    scale = results["stages"]["contact_delivery"]["data"]["scale_factor"]
+    assert scale["sensitivity"]["k_seat"] == pytest.approx(-1.0, abs=0.05)
+    page = (out / "index.html").read_text()
+    for heading in (
+        "Summary",
+        "Optics chain",
+        "Discharge coefficient",
+        "Seat and stop contact",
+        "Pump predictions",
+        "Force budget",
+        "Uncertainty budgets",
+        "Provenance",
+    ):
+        assert heading in page
+    assert "http://" not in page and "https://" not in page  # self-contained
+    assert page.count("data:image/png;base64,") == len([f for fs in results["figures"].values() for f in fs])
+
+
+def test_a_second_run_comes_from_the_cache(report, capsys):
+    _, recipes, out = report
+    before = (out / "cd" / "cd_fit.json").stat().st_mtime_ns
+    assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert all(s["cached"] for s in results["stages"].values())
+    assert (out / "cd" / "cd_fit.json").stat().st_mtime_ns == before
+    # a changed recipe reruns itself and what depends on it, nothing else
+    path = recipes / "cd.toml"
+    path.write_text(path.read_text().replace("starts = 8", "starts = 4"))
+    assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 0
+    cached = {n: s["cached"] for n, s in json.loads((out / "results.json").read_text())["stages"].items()}
+    assert cached == {
+        "refractive": True,
+        "lts": True,
+        "cd": False,
+        "contact_inlet": True,
+        "contact_delivery": True,
+        "pump": False,
+    }
+
+
+def test_run_takes_one_recipe_and_its_inputs(report, tmp_path, capsys):
+    _, recipes, _ = report
+    out = tmp_path / "r"
+    assert main(["run", str(recipes / "lts.toml"), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["lts", "refractive"]
+    assert (out / "lts" / "lts.json").is_file()
+
+
+def test_a_failed_calibration_is_shown_as_failed_and_never_as_a_result(tmp_path, capsys):
+    recipes = reduced_recipes(tmp_path / "calibration")
+    path = recipes / "contact_delivery.toml"
+    path.write_text(path.read_text().replace('phases = "firm"', 'phases = "firm"\nmax_iter = 1'))
+    out = tmp_path / "reports"
+    assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "not every recipe succeeded: contact_delivery, pump" in err
+    results = json.loads((out / "results.json").read_text())
+    assert results["status"] == "failed"
+    st = results["stages"]["contact_delivery"]
+    assert st["status"] == "failed" and "IPOPT" in st["message"] and st["data"] == {}
+    assert results["stages"]["pump"]["status"] == "skipped"
+    assert not (out / "contact_delivery" / "contact_overlay.toml").exists()
+    page = (out / "index.html").read_text()
+    assert "Not every calibration succeeded" in page and "contact_delivery" in page
+    # calibrate run of a recipe whose input failed: one line naming the recipe and the key, exit 2
+    assert main(["run", str(recipes / "pump.toml"), "--out", str(out)]) == 2
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "pump.toml: inputs.calibrations: the earlier result 'contact_delivery' failed: IPOPT" in line
+
+
+def test_bad_recipes_and_options_are_one_line_errors_with_exit_2(tmp_path, capsys):
+    recipes = reduced_recipes(tmp_path / "calibration")
+    assert main(["report", "--recipes", str(tmp_path / "none")]) == 2
+    assert main(["report", "--recipes", str(recipes), "--samples", "1"]) == 2
+    assert main(["run", str(recipes / "missing.toml")]) == 2
+    path = recipes / "contact_inlet.toml"
+    path.write_text(path.read_text().replace('"k_seat", "c_seat", "k_stop"', '"k_seat", "c_seat", "k_stp"'))
+    out = tmp_path / "reports"
+    assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("calibrate: error: ") and "contact_inlet.toml: fit.free: unknown value 'k_stp'" in err[-1]
+    assert not out.exists()  # checked before anything ran
+
+
+@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here (CI installs it)")
+def test_the_page_renders_in_a_real_browser(report):
+    from playwright.sync_api import sync_playwright
+
+    _, _, out = report
+    assert CHROMIUM, "chromium is not installed (.ci/run installs Debian's chromium package)"
+    errors = []
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(
+            executable_path=CHROMIUM,
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+            ],
+        )
+        page = browser.new_page(viewport={"width": 1280, "height": 900})
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("requestfailed", lambda r: errors.append(f"request failed: {r.url}"))
+        page.goto((out / "index.html").as_uri())
+        page.wait_for_load_state("load")
+        images = page.evaluate("Array.from(document.images).map(i => [i.alt, i.complete && i.naturalWidth > 0])")
+        page.screenshot(path=str(out / "index.png"), full_page=True)
+        browser.close()
+    assert images and all(ok for _, ok in images), [alt for alt, ok in images if not ok]
+    assert errors == []
+    assert (out / "index.png").stat().st_size > 10_000

@@ -1,0 +1,86 @@
+"""Propagation to the pump's predictions: the draws, the mapping to parameters, GUM and Monte Carlo,
+and that the executor (one thread, local processes, a Dask cluster) does not change a number."""
+
+from __future__ import annotations
+
+import json
+import math
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from checkvalve.executors import open_executor
+from checkvalve.parameters import load_condition
+from checkvalve.prediction import PREDICTIONS, CalibratedGroup, _draws, _moved, propagate_to_predictions
+
+KEYS = ("valve.delivery.k_seat", "valve.delivery.c_seat")
+
+
+def contact_group(rel=0.05):
+    return CalibratedGroup(
+        "contact", "delivery seat", ("ln k_seat", "ln c_seat"), np.diag([rel, rel]) ** 2, KEYS, (True, True), np.eye(2)
+    )
+
+
+def scale_group(rel=0.01):
+    return CalibratedGroup(
+        "scale", "LTS scale factor", ("ln s",), np.array([[rel**2]]), KEYS, (True, True), np.array([[-1.0], [-1.0]])
+    )
+
+
+def test_groups_move_parameters_in_log_space_and_add_up(pset):
+    moved = _moved(pset, [contact_group(), scale_group()], [np.array([0.1, 0.0]), np.array([0.05])])
+    # ln k moves by 0.1 (contact) - 0.05 (scale); ln c by -0.05
+    assert moved["valve.delivery.k_seat"] == pytest.approx(pset.delivery.k_seat * math.exp(0.05), rel=1e-12)
+    assert moved["valve.delivery.c_seat"] == pytest.approx(pset.delivery.c_seat * math.exp(-0.05), rel=1e-12)
+
+
+def test_the_draws_follow_the_seed_and_the_covariance():
+    groups = [contact_group(0.1)]
+    a, b = _draws(groups, 4000, seed=7), _draws(groups, 4000, seed=7)
+    assert all(np.array_equal(x[0], y[0]) for x, y in zip(a, b, strict=True))
+    u = np.array([d[0] for d in a])
+    assert np.cov(u, rowvar=False) == pytest.approx(np.diag([0.01, 0.01]), abs=1.5e-3)  # 4000 draws: ~2e-4
+
+
+def test_gum_scales_with_the_input_uncertainty_and_the_budget_adds_up(pset):
+    # first order: doubling every standard deviation doubles u(y), as long as the model is locally linear
+    cond = [load_condition("baseline")]
+    with ThreadPoolExecutor(1) as ex:
+        small = propagate_to_predictions(pset, [contact_group(0.02), scale_group(0.01)], cond, 2, 0, ex)
+        large = propagate_to_predictions(pset, [contact_group(0.04), scale_group(0.02)], cond, 2, 0, ex)
+    ps, pl = (r["conditions"]["baseline"]["predictions"] for r in (small, large))
+    assert set(ps) == set(PREDICTIONS)
+    for name in ("delivery", "backflow_delivery", "volumetric_efficiency"):
+        assert pl[name]["gum"]["u"] / ps[name]["gum"]["u"] == pytest.approx(2.0, rel=0.05)
+        assert sum(ps[name]["gum"]["budget_share"].values()) == pytest.approx(1.0, abs=1e-12)
+        lo, hi = ps[name]["gum"]["ci95"]
+        assert lo < ps[name]["nominal"] < hi
+
+
+def test_local_processes_and_a_dask_cluster_give_identical_numbers(pset):
+    distributed = pytest.importorskip("distributed")
+    groups = [contact_group(0.05)]
+    cond = [load_condition("baseline")]
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        open_executor(cluster.scheduler_address) as ex,
+    ):
+        on_dask = propagate_to_predictions(pset, groups, cond, 6, 11, ex)
+    with open_executor(workers=2) as ex:
+        local = propagate_to_predictions(pset, groups, cond, 6, 11, ex)
+    for r in (on_dask, local):
+        r.pop("nominal")
+    assert json.dumps(on_dask, sort_keys=True) == json.dumps(local, sort_keys=True)
+    assert on_dask["conditions"]["baseline"]["predictions"]["delivery"]["monte_carlo"]["samples"] == 6
+
+
+def test_an_unreachable_scheduler_is_an_input_error():
+    from checkvalve.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=r"--scheduler tcp://127\.0\.0\.1:9: cannot connect"):
+        with open_executor("tcp://127.0.0.1:9"):
+            pass
