@@ -45,5 +45,15 @@ def open_executor(scheduler: str | None = None, workers: int | None = None) -> I
     from concurrent.futures import ProcessPoolExecutor
 
     n = workers or os.cpu_count() or 1
-    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=n, mp_context=context, initializer=_quiet_stdout) as pool:
         yield pool
+
+
+def _quiet_stdout() -> None:
+    """In a local worker: standard output to /dev/null. CasADi prints a failed integrator's inputs
+    there (pages of numbers); the failure itself comes back as the task's result, and progress is the
+    parent's to show."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.close(devnull)

@@ -175,20 +175,25 @@ def _bootstrap_se(y: np.ndarray, rng: np.random.Generator) -> tuple[float, float
     return float(np.std(q[0], ddof=1)), float(np.std(q[1], ddof=1))
 
 
-def _summary(name, y0, mc, gum_c, groups, gum_index, rng) -> dict:
+def _summary(name, y0, mc, gum_pm, groups, gum_index, rng) -> dict:
+    """``gum_pm``: per principal axis, the prediction one standard deviation up and down."""
     label, unit, _ = PREDICTIONS[name]
     out: dict = {"label": label, "unit": unit, "nominal": y0}
     y = np.array([v for v in mc if v is not None], dtype=float)
-    # GUM: u^2 = sum over groups of sum over principal axes (c_a sd_a)^2
+    # GUM: u^2 = sum over groups of sum over principal axes (c_a sd_a)^2, c_a sd_a = (y+ - y-) / 2
     parts = {g.name: 0.0 for g in groups}
-    for (gi, _a, _sd), c_sd in zip(gum_index, gum_c, strict=True):
-        parts[groups[gi].name] += c_sd**2
+    curvature = 0.0  # the largest second-order change over one sd, (y+ + y- - 2 y0) / 2
+    for (gi, _a, _sd), (plus, minus) in zip(gum_index, gum_pm, strict=True):
+        parts[groups[gi].name] += ((plus - minus) / 2.0) ** 2
+        curvature = max(curvature, abs(plus + minus - 2.0 * y0) / 2.0)
     u = math.sqrt(sum(parts.values()))
     out["gum"] = {
         "u": u,
         "ci95": [y0 - _Z95 * u, y0 + _Z95 * u],
         "budget_share": {k: (v / u**2 if u > 0 else 0.0) for k, v in parts.items()},
         "budget_u": {k: math.sqrt(v) for k, v in parts.items()},
+        # second-order term over one sd in units of u: near 0 the first order is enough; near 1 it is not
+        "nonlinearity": curvature / u if u > 0 else 0.0,
     }
     if y.size >= 2:
         lo, hi = np.quantile(y, [0.025, 0.975])
@@ -266,15 +271,15 @@ def propagate_to_predictions(
             y0 = y0s[name]
             if y0 is None:
                 continue
-            gum_c = []
+            gum_pm = []
             for k in range(0, len(gum_res), 2):
                 plus, minus = gum_res[k], gum_res[k + 1]
                 if isinstance(plus, str) or isinstance(minus, str) or plus[name] is None or minus[name] is None:
-                    gum_c.append(float("nan"))
+                    gum_pm.append((float("nan"), float("nan")))
                 else:
-                    gum_c.append((plus[name] - minus[name]) / 2.0)  # c * sd: the step is one sd
+                    gum_pm.append((plus[name], minus[name]))
             mc = [r[name] for r in mc_res if not isinstance(r, str)]
-            entry["predictions"][name] = _summary(name, y0, mc, gum_c, groups, gum_index, rng)
+            entry["predictions"][name] = _summary(name, y0, mc, gum_pm, groups, gum_index, rng)
         out["conditions"][c.name] = entry
     out["nominal"] = nominal
     return out

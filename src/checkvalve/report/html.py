@@ -313,7 +313,7 @@ def _predictions(results: dict, root: Path) -> str:
                         if chk["validated"]
                         else f"<span class='failed'>do not agree</span>: endpoint differences {_num(chk['d_low'], 2)}, "
                         f"{_num(chk['d_high'], 2)} &gt; tolerance {_num(chk['tolerance'], 2)}; {noise} 2 standard "
-                        "errors of the MC endpoints"
+                        f"errors of the MC endpoints; second-order term {_num(p['gum']['nonlinearity'], 2)} u"
                     )
                 rows.append(
                     [
@@ -366,7 +366,11 @@ def _predictions(results: dict, root: Path) -> str:
             "numerical tolerance (half a unit in the second significant digit of u) of the Monte Carlo ones. With a "
             "few hundred samples the Monte Carlo endpoints are themselves uncertain by more than that (bootstrap "
             "standard errors, <code>ci95_endpoint_se</code> in results.json): where the differences are within two of "
-            "them, the disagreement may be sampling noise; raise <code>--samples</code> to settle it.</p>"
+            "them, the disagreement may be sampling noise; raise <code>--samples</code> to settle it. The second-order "
+            "term is the largest (y(+σ) + y(−σ) − 2y)/2 over one standard deviation σ along a principal axis of a "
+            "calibrated group, in units of the GUM u: where it is a sizeable fraction of u, the prediction is not "
+            "linear over the calibrated uncertainty, the first-order interval is too narrow, and the Monte Carlo "
+            "interval is the one to use.</p>"
         )
         out.append(_figures(results, root, name))
     return "".join(out)
