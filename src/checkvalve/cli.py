@@ -464,6 +464,10 @@ def _workflow_context(args):
         raise ParameterError(f"--samples must be at least 2, not {args.samples}")
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be at least 1, not {args.workers}")
+    if args.scheduler:
+        from checkvalve.executors import check_scheduler
+
+        check_scheduler(args.scheduler)  # a wrong address fails before the calibrations run
     return RunContext(
         out_root=Path(args.out),
         samples=args.samples,

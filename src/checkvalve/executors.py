@@ -14,9 +14,15 @@ from contextlib import contextmanager
 
 from checkvalve.errors import ParameterError
 
-__all__ = ["open_executor"]
+__all__ = ["open_executor", "check_scheduler"]
 
 _CONNECT_TIMEOUT_S = 10
+
+
+def check_scheduler(scheduler: str) -> None:
+    """Connect to a Dask scheduler and disconnect: a wrong address fails before any work is done."""
+    with open_executor(scheduler):
+        pass
 
 
 @contextmanager

@@ -170,3 +170,11 @@ def test_the_page_renders_in_a_real_browser(report):
     assert images and all(ok for _, ok in images), [alt for alt, ok in images if not ok]
     assert errors == []
     assert (out / "index.png").stat().st_size > 10_000
+
+
+def test_an_unreachable_scheduler_fails_before_any_work(tmp_path, capsys):
+    recipes = reduced_recipes(tmp_path / "calibration")
+    out = tmp_path / "reports"
+    assert main(["report", "--recipes", str(recipes), "--out", str(out), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert "cannot connect to a Dask scheduler" in capsys.readouterr().err
+    assert not out.exists()
