@@ -15,8 +15,10 @@ positions and 3 kPa on each pressure, seeds given below), delivery valve, one re
    window as extra unknowns), finite-difference Jacobian: success count and time.
 3. **Speed**: one valve, one revolution at 10 kHz, no profiles: our time and the ratio to single shooting.
 
-Run: ``python benchmarks/bench_contact.py [--seeds 6] [--whole-seeds 3] [--starts 20] [--single-starts 20]``
-(the whole-revolution fits take minutes each: ``--whole-seeds 0`` leaves them out).
+Run: ``python benchmarks/bench_contact.py [--seeds 6] [--whole-seeds 0] [--starts 20] [--single-starts 20]``.
+A whole-revolution fit did not finish in 25 minutes (at most 100 IPOPT iterations, one seed), so by
+default that row shows instead how far the valve-only ODE at the true parameters, driven by the
+sampled pressures, lands from the measured positions: the misfit a plain fit would have to absorb.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ FREE = ("k_seat", "c_seat", "k_stop", "c_stop")
 
 
 def traces(sim, seed, noise_x=3e-6, noise_p=3e3):
+    """One revolution of the baseline condition with white noise (SYNTHETIC; seed as given)."""
     cond = load_condition("baseline")
     ss = sim.steady_state(cond)
     tr = sim.traces(cond, ss.periodic.z0, 1, vo_area=ss.periodic.vo_area)
@@ -60,6 +63,7 @@ def noise_handling(sim, pset, seeds, whole_seeds):
         # the whole revolution is slow (the switched contact): fewer seeds, at most 100 iterations
         runs = seeds if phases != "all" else min(seeds, whole_seeds)
         if runs == 0:
+            whole_revolution_misfit(sim, pset)
             continue
         settings = cf.ContactSettings(phases=phases, max_iter=300 if phases != "all" else 100)
         errs, cover, ok, times = {n: [] for n in truth}, {n: 0 for n in truth}, 0, []
@@ -82,6 +86,43 @@ def noise_handling(sim, pset, seeds, whole_seeds):
             m = np.mean(errs[n]) if errs[n] else float("nan")
             row += f"{100 * m:>+11.2f}%{cover[n]:>4d}/{ok:<2d}"
         print(row + f"{np.mean(times):>7.1f}s")
+
+
+def whole_revolution_misfit(sim, pset):
+    """The valve-only ODE at the TRUE parameters over the whole revolution (Eq. 15 switched, Radau),
+    driven by the sampled pressures, against the measured positions: how far off a plain fit starts."""
+    d, vc = pset.disc, pset.delivery
+    A = circle_area(d.d_valve)
+    print("   whole revolution at the true parameters, driven by the sampled pressures (no fit):")
+    for label, noise_p in (("noise-free pressures", 0.0), ("3 kPa pressure noise", 3e3)):
+        tr = traces(sim, 0, noise_p=noise_p)
+        e = cf.prepare_experiment(tr, "delivery", pset, cf.ContactSettings(), label)
+        t, dP = e.time, e.dP
+
+        def rhs(tt, z, t=t, dP=dP):
+            x, v = z
+            f = np.interp(tt, t, dP) * A + spring_force(x, d.k_spring, d.x_preload)
+            if x < 0:
+                f += seat_contact_force(x, v, vc.k_seat, vc.c_seat)
+            elif x > vc.x_stop:
+                f += stop_contact_force(x, v, vc.k_stop, vc.c_stop, vc.x_stop)
+            return [v, f / d.mass]
+
+        sol = solve_ivp(
+            rhs,
+            (t[0], t[-1]),
+            [e.position[0], 0.0],
+            method="Radau",
+            t_eval=t,
+            rtol=1e-7,
+            atol=[1e-10, 1e-7],
+            max_step=2e-5,
+        )
+        miss = sol.y[0] - e.position[: sol.y.shape[1]]
+        print(
+            f"     {label:22s} RMS miss {np.sqrt(np.mean(miss**2)) * 1e6:8.1f} um, largest "
+            f"{np.max(np.abs(miss)) * 1e6:8.1f} um, reduced chi-square {np.mean((miss / e.sigma_x) ** 2):10.1f}"
+        )
 
 
 def single_shooting(e, pset, theta0, prior, sigma_theta):
@@ -177,7 +218,12 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=6)
     ap.add_argument("--starts", type=int, default=20)
     ap.add_argument("--single-starts", type=int, default=20)
-    ap.add_argument("--whole-seeds", type=int, default=3, help="seeds for the slow whole-revolution fit (0: skip)")
+    ap.add_argument(
+        "--whole-seeds",
+        type=int,
+        default=0,
+        help="seeds for the whole-revolution fit (minutes each; 0: the misfit at the truth instead)",
+    )
     ap.add_argument("--skip-noise", action="store_true")
     args = ap.parse_args(argv)
     pset = load_parameters()
