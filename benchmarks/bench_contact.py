@@ -197,12 +197,17 @@ def robustness(sim, pset, starts, single_starts):
     prior = np.log10(truth)
     sigma = np.full(4, settings.prior_decades)
     same_ss, t_ss, n_ss = 0, 0.0, min(single_starts, starts)
-    for f in factors[:n_ss]:
+    for i, f in enumerate(factors[:n_ss]):
         t0 = time.perf_counter()
         theta, ok = single_shooting(e, pset, np.log10(truth * f), prior, sigma)
         t_ss += time.perf_counter() - t0
         got = 10.0 ** theta[:2]
         same_ss += bool(ok and np.all(np.abs(got / target - 1) < 1e-3))
+        print(
+            f"   single shooting start {i + 1}/{n_ss}: {time.perf_counter() - t0:.1f} s, k_seat/c_seat off the "
+            f"optimum by {100 * (got[0] / target[0] - 1):+.2f} % / {100 * (got[1] / target[1] - 1):+.2f} %",
+            flush=True,
+        )
     print(
         f"   single shooting (least_squares + solve_ivp Radau): {same_ss}/{n_ss} reach it, {t_ss / n_ss:.1f} s per fit"
     )
