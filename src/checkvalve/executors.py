@@ -58,8 +58,8 @@ def open_executor(scheduler: str | None = None, workers: int | None = None) -> I
 
 def _quiet_stdout() -> None:
     """In a local worker: standard output to /dev/null. CasADi prints a failed integrator's inputs
-    there (pages of numbers); the failure itself comes back as the task's result, and progress is the
-    parent's to show."""
+    there (pages of numbers); the failure itself comes back as the task's result or exception, and
+    progress goes to standard error."""
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
     os.close(devnull)

@@ -154,8 +154,8 @@ def _draws(groups: Sequence[CalibratedGroup], samples: int, seed: int) -> list[l
     return [[per_group[gi][s] for gi in range(len(groups))] for s in range(samples)]
 
 
-def _gum_points(groups: Sequence[CalibratedGroup]) -> list[tuple[int, int, float, list[np.ndarray]]]:
-    """(group, principal axis, its standard deviation, shifts) for the +sd and -sd points of each axis."""
+def _gum_points(groups: Sequence[CalibratedGroup]) -> list[tuple[int, list[np.ndarray]]]:
+    """(group, shifts) for the +sd and -sd points of each principal axis, in that order."""
     pts = []
     for gi, g in enumerate(groups):
         sd, vec = g.principal()
@@ -165,7 +165,7 @@ def _gum_points(groups: Sequence[CalibratedGroup]) -> list[tuple[int, int, float
             for sign in (1.0, -1.0):
                 shifts = [np.zeros(len(h.coordinates)) for h in groups]
                 shifts[gi] = sign * sd[a] * vec[:, a]
-                pts.append((gi, a, float(sd[a]), shifts))
+                pts.append((gi, shifts))
     return pts
 
 
@@ -175,15 +175,16 @@ def _bootstrap_se(y: np.ndarray, rng: np.random.Generator) -> tuple[float, float
     return float(np.std(q[0], ddof=1)), float(np.std(q[1], ddof=1))
 
 
-def _summary(name, y0, mc, gum_pm, groups, gum_index, rng) -> dict:
-    """``gum_pm``: per principal axis, the prediction one standard deviation up and down."""
+def _summary(name, y0, mc, gum_pm, groups, gum_group, rng) -> dict:
+    """``gum_pm``: per principal axis, the prediction one standard deviation up and down; ``gum_group``:
+    the group of each axis."""
     label, unit, _ = PREDICTIONS[name]
     out: dict = {"label": label, "unit": unit, "nominal": y0}
     y = np.array([v for v in mc if v is not None], dtype=float)
     # GUM: u^2 = sum over groups of sum over principal axes (c_a sd_a)^2, c_a sd_a = (y+ - y-) / 2
     parts = {g.name: 0.0 for g in groups}
     curvature = 0.0  # the largest second-order change over one sd, (y+ + y- - 2 y0) / 2
-    for (gi, _a, _sd), (plus, minus) in zip(gum_index, gum_pm, strict=True):
+    for gi, (plus, minus) in zip(gum_group, gum_pm, strict=True):
         parts[groups[gi].name] += ((plus - minus) / 2.0) ** 2
         curvature = max(curvature, abs(plus + minus - 2.0 * y0) / 2.0)
     u = math.sqrt(sum(parts.values()))
@@ -247,7 +248,7 @@ def propagate_to_predictions(
         nominal[c.name] = r
     draws = _draws(groups, samples, seed)
     gum_pts = _gum_points(groups)
-    points = [_moved(pset, groups, s) for _, _, _, s in gum_pts] + [_moved(pset, groups, s) for s in draws]
+    points = [_moved(pset, groups, s) for _, s in gum_pts] + [_moved(pset, groups, s) for s in draws]
     tasks, owners = [], []
     for c in conditions:
         r = nominal[c.name]
@@ -260,7 +261,7 @@ def propagate_to_predictions(
         per_condition[owner].extend(res)
     rng = np.random.default_rng(seed + 1)
     out: dict = {"conditions": {}, "samples": samples, "seed": seed, "gum_points": len(gum_pts)}
-    gum_index = [(gi, a, sd) for gi, a, sd, _ in gum_pts[::2]]
+    gum_group = [gi for gi, _ in gum_pts[::2]]
     for c in conditions:
         res = per_condition[c.name]
         gum_res, mc_res = res[: len(gum_pts)], res[len(gum_pts) :]
@@ -279,7 +280,7 @@ def propagate_to_predictions(
                 else:
                     gum_pm.append((plus[name], minus[name]))
             mc = [r[name] for r in mc_res if not isinstance(r, str)]
-            entry["predictions"][name] = _summary(name, y0, mc, gum_pm, groups, gum_index, rng)
+            entry["predictions"][name] = _summary(name, y0, mc, gum_pm, groups, gum_group, rng)
         out["conditions"][c.name] = entry
     out["nominal"] = nominal
     return out

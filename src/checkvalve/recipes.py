@@ -21,6 +21,7 @@ import hashlib
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -133,6 +134,11 @@ class Recipe:
 
     def upstream(self) -> tuple[str, ...]:
         return tuple(dict.fromkeys(n for names in self.needs.values() for n in names))
+
+    @cached_property
+    def input_files(self) -> dict[str, list[dict[str, str]]]:
+        """The input files by key with their SHA-256 (read once; the hash and the provenance use them)."""
+        return {k: [{"path": str(p), "sha256": file_sha256(p)} for p in ps] for k, ps in sorted(self.files.items())}
 
 
 def _flat(doc: Mapping[str, Any]) -> dict[str, Any]:
@@ -340,7 +346,7 @@ def content_hash(recipe: Recipe, upstream: Mapping[str, str], extra: Mapping[str
     payload = {
         "kind": recipe.kind,
         "doc": recipe.doc,
-        "files": {k: [file_sha256(p) for p in ps] for k, ps in sorted(recipe.files.items())},
+        "files": {k: [f["sha256"] for f in fs] for k, fs in recipe.input_files.items()},
         "upstream": dict(sorted(upstream.items())),
         "code": code_hash(),
         "extra": dict(extra or {}),

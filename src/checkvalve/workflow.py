@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
-import multiprocessing
 import os
 import platform
 import shutil
@@ -31,6 +29,7 @@ import numpy as np
 
 from checkvalve import __version__
 from checkvalve.errors import CheckvalveError, OutputExistsError, ParameterError
+from checkvalve.io.output import json_safe, write_files
 from checkvalve.recipes import Recipe, contact_bounds, content_hash, dependency_order
 
 __all__ = ["StageResult", "RunContext", "run_recipes", "build_results", "write_report", "print_progress"]
@@ -213,7 +212,6 @@ def _run_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: R
 def _run_pump(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
     from checkvalve.calibrated import calibrated_model
     from checkvalve.executors import open_executor
-    from checkvalve.io.output import write_files
     from checkvalve.parameters import load_condition, load_parameters
     from checkvalve.prediction import propagate_to_predictions
     from checkvalve.report.pump import plot_budgets, plot_prediction_histograms, plot_pressures, plot_valve_flows
@@ -255,7 +253,7 @@ def _run_pump(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunC
     result["calibrated_values"] = {k: v for k, v in pset.flat().items() if any(k in g.keys for g in groups)}
     result["wall_time_s"] = time.perf_counter() - t0
     writers = {
-        out / RESULT_FILE["pump"]: lambda p: p.write_text(json.dumps(_finite(result), indent=1)),
+        out / RESULT_FILE["pump"]: lambda p: p.write_text(json.dumps(json_safe(result), indent=1)),
         out / "pump_pressures.png": lambda p: plot_pressures(nominal, p),
         out / "pump_valve_flows.png": lambda p: plot_valve_flows(nominal, p),
         out / "pump_histograms.png": lambda p: plot_prediction_histograms(result, p),
@@ -271,17 +269,6 @@ _RUNNERS = {
     "contact": _run_contact,
     "pump": _run_pump,
 }
-
-
-def _finite(obj):
-    """JSON-safe: NaN and infinities as null."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 # ----------------------------------------------------------------------------------------------
@@ -319,10 +306,10 @@ def _execute_all(recipes: Sequence[Recipe], ctx: RunContext, done: Mapping[str, 
     n = min(len(side_by_side), ctx.workers or os.cpu_count() or 1)
     if n < 2:
         return [_execute(r, ctx.out_root / r.name, i, ctx) for r, i in zip(recipes, inputs, strict=True)]
-    from concurrent.futures import ProcessPoolExecutor
+    from checkvalve.executors import open_executor
 
     child = replace(ctx, progress=print_progress if ctx.progress else None)
-    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with open_executor(workers=n) as pool:
         futures = [
             pool.submit(_execute, r, ctx.out_root / r.name, i, child) if r.kind != "pump" else None
             for r, i in zip(recipes, inputs, strict=True)
@@ -387,7 +374,7 @@ def run_recipes(
                 files=files,
                 wall_time_s=wall,
                 created=_now(),
-                inputs=input_files(r),
+                inputs=r.input_files,
             )
             out.mkdir(parents=True, exist_ok=True)
             (out / _RECORD).write_text(json.dumps(stage.record(), indent=2))
@@ -396,13 +383,6 @@ def run_recipes(
             done[r.name] = replace(stage, data=data)
             ctx.say(f"{r.name}: {stage.status} in {wall:.1f} s" + (f" ({message})" if message else ""))
     return done
-
-
-def input_files(recipe: Recipe) -> dict[str, list[dict[str, str]]]:
-    """The recipe's input files with their SHA-256, for the provenance."""
-    from checkvalve.recipes import file_sha256
-
-    return {k: [{"path": str(p), "sha256": file_sha256(p)} for p in ps] for k, ps in recipe.files.items()}
 
 
 def versions() -> dict[str, str]:
@@ -512,7 +492,7 @@ def _force_budget(stages: Mapping[str, StageResult]) -> dict | None:
 
 def build_results(stages: Mapping[str, StageResult], recipes_dir: Path, command: str) -> dict:
     """``results.json``: every stage's record and result, the summary, the force budget, provenance."""
-    return _finite(
+    return json_safe(
         {
             "title": "checkvalve calibration report",
             "created": _now(),
@@ -530,7 +510,6 @@ def build_results(stages: Mapping[str, StageResult], recipes_dir: Path, command:
 
 def write_report(stages: Mapping[str, StageResult], recipes_dir: Path, ctx: RunContext, command: str) -> list[Path]:
     """Write ``index.html`` and ``results.json`` into ``ctx.out_root`` (both or neither)."""
-    from checkvalve.io.output import write_files
     from checkvalve.report.html import render_page
 
     results = build_results(stages, recipes_dir, command)

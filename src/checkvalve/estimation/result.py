@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
+from checkvalve.io.output import json_safe
+
 __all__ = ["FitResult"]
 
 
@@ -136,7 +138,7 @@ class FitResult:
 
     def to_json(self) -> str:
         """JSON text (non-finite numbers as null); :meth:`from_json` reads it back."""
-        return json.dumps(_nulls(self.to_dict()), indent=2)
+        return json.dumps(json_safe(self.to_dict()), indent=2)
 
     @classmethod
     def from_json(cls, text: str, model: Callable | None = None) -> FitResult:
@@ -145,16 +147,6 @@ class FitResult:
         kwargs = {k: (_array(_nans(v)) if k in arrays else v) for k, v in d.items()}
         kwargs["names"] = tuple(kwargs["names"])
         return cls(**kwargs, model=model)
-
-
-def _nulls(obj):
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    if isinstance(obj, list):
-        return [_nulls(v) for v in obj]
-    if isinstance(obj, dict):
-        return {k: _nulls(v) for k, v in obj.items()}
-    return obj
 
 
 def _nans(obj):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from collections.abc import Callable, Mapping
@@ -9,7 +10,7 @@ from pathlib import Path
 
 from checkvalve.errors import OutputExistsError
 
-__all__ = ["write_files"]
+__all__ = ["write_files", "json_safe"]
 
 
 def _umask() -> int:
@@ -46,3 +47,14 @@ def write_files(targets: Mapping[str | Path, Callable[[Path], None]], overwrite:
             if tmp.exists():
                 tmp.unlink()
     return paths
+
+
+def json_safe(obj):
+    """``obj`` with every non-finite float (NaN, infinity) as None, tuples as lists: strict JSON."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
