@@ -14,7 +14,7 @@ from pathlib import Path
 
 from checkvalve import __version__
 from checkvalve.estimation.cd import fit_discharge_coefficient, load_bench_data
-from checkvalve.io.output import write_files
+from checkvalve.io.output import file_sha256, write_files
 from checkvalve.io.tables import parse_column_mapping
 from checkvalve.parameters import load_parameters, overlay_toml
 
@@ -96,13 +96,11 @@ class OpticsRun:
 
 
 def _provenance(path: Path, trials, seed) -> dict:
-    import hashlib
-
     return {
         "checkvalve": __version__,
         "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "input": str(path),
-        "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "sha256": file_sha256(path),
         "monte_carlo_trials": trials if trials is not None else "adaptive (JCGM 101 7.9)",
         "seed": seed,
     }

@@ -28,6 +28,7 @@ from typing import Any
 
 from checkvalve import __version__, tomlfile
 from checkvalve.errors import ParameterError
+from checkvalve.io.output import file_sha256
 
 __all__ = [
     "KINDS",
@@ -38,7 +39,6 @@ __all__ = [
     "code_hash",
     "content_hash",
     "contact_bounds",
-    "file_sha256",
 ]
 
 # what a key holds; "file"/"files" are paths, "result"/"results" are recipe names
@@ -313,14 +313,6 @@ def dependency_order(recipes: Mapping[str, Recipe], targets: list[str] | None = 
     for name in targets or sorted(recipes):
         visit(name)
     return order
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 _CODE_HASH: str | None = None

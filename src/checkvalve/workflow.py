@@ -112,10 +112,6 @@ def _load_record(out: Path, digest: str) -> StageResult | None:
         return None
     if rec.get("hash") != digest or not all((out / f).is_file() for f in rec.get("files", [])):
         return None
-    data = {}
-    main = RESULT_FILE.get(rec.get("kind"))
-    if main and (out / main).is_file():
-        data = json.loads((out / main).read_text())
     return StageResult(
         name=rec["name"],
         kind=rec["kind"],
@@ -128,8 +124,14 @@ def _load_record(out: Path, digest: str) -> StageResult | None:
         created=rec.get("created", ""),
         cached=True,
         inputs=rec.get("inputs", {}),
-        data=data,
+        data=_main_result(out, rec["kind"]),
     )
+
+
+def _main_result(out: Path, kind: str) -> dict:
+    """The recipe's main result file, loaded ({} where it wrote none, e.g. a failed fit)."""
+    path = out / RESULT_FILE[kind]
+    return json.loads(path.read_text()) if path.is_file() else {}
 
 
 def _clear(out: Path) -> None:
@@ -378,9 +380,7 @@ def run_recipes(
             )
             out.mkdir(parents=True, exist_ok=True)
             (out / _RECORD).write_text(json.dumps(stage.record(), indent=2))
-            main = out / RESULT_FILE[r.kind]
-            data = json.loads(main.read_text()) if main.is_file() else {}
-            done[r.name] = replace(stage, data=data)
+            done[r.name] = replace(stage, data=_main_result(out, r.kind))
             ctx.say(f"{r.name}: {stage.status} in {wall:.1f} s" + (f" ({message})" if message else ""))
     return done
 

@@ -30,7 +30,6 @@ reported to show whether they were right.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,6 +40,7 @@ from scipy import stats
 from checkvalve.errors import DatasetError, EstimationError
 from checkvalve.estimation.least_squares import fit_curve
 from checkvalve.estimation.result import FitResult
+from checkvalve.io.output import file_sha256
 from checkvalve.io.tables import Column, read_table
 from checkvalve.parameters import ParameterSet
 from checkvalve.physics.orifice import (
@@ -138,7 +138,7 @@ def load_bench_data(
         runs=tuple(t.ids.get("run", ())),
         temperature=t.data.get("temperature"),
         source=str(path),
-        sha256=hashlib.sha256(Path(path).read_bytes()).hexdigest(),
+        sha256=file_sha256(path),
         dropped=t.dropped,
         lines=t.lines,
     )

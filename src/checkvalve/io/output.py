@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import tempfile
@@ -10,7 +11,7 @@ from pathlib import Path
 
 from checkvalve.errors import OutputExistsError
 
-__all__ = ["write_files", "json_safe"]
+__all__ = ["write_files", "json_safe", "file_sha256"]
 
 
 def _umask() -> int:
@@ -58,3 +59,12 @@ def json_safe(obj):
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]
     return obj
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file's bytes (hex), read in 1 MiB chunks: the provenance of an input."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
