@@ -31,6 +31,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
 from checkvalve.estimation import contact as cf
+from checkvalve.estimation.contact.experiment import load_shape
 from checkvalve.io import Traces
 from checkvalve.parameters import load_condition, load_parameters
 from checkvalve.physics.kinematics import circle_area
@@ -130,7 +131,7 @@ def single_shooting(e, pset, theta0, prior, sigma_theta):
     d, vc = pset.disc, pset.delivery
     A = circle_area(d.d_valve)
     windows = e.windows
-    loads = [cf._load_shape(e, w, pset, "delivery") for w in windows]
+    loads = [load_shape(e, w, pset, "delivery") for w in windows]
 
     def simulate(theta, x0, v0, w):
         k_seat, c_seat, k_stop, c_stop = 10.0 ** np.asarray(theta)

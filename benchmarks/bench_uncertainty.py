@@ -18,8 +18,8 @@ from pathlib import Path
 
 from checkvalve.estimation.optics import load_refractive_experiment
 from checkvalve.physics.optics import refractive_index
-from checkvalve.pipeline import calibrate_lts_geometry
 from checkvalve.uncertainty import propagate
+from checkvalve.workflow.stages import calibrate_lts_geometry
 
 DATA = Path(__file__).resolve().parents[1] / "datasets"
 

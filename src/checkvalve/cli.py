@@ -252,7 +252,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_cd(args) -> int:
-    from checkvalve.pipeline import calibrate_cd
+    from checkvalve.workflow.stages import calibrate_cd
 
     param_sets, condition_sets, solver_sets = _split_sets(args.set)
     if condition_sets or solver_sets:
@@ -289,67 +289,28 @@ def _check_trials(args) -> None:
         raise ParameterError(f"--trials must be at least 2, not {args.trials}")
 
 
-def _pct(x):
-    return "-" if x is None else f"{x:.4g}"
-
-
 def _cmd_refractive(args) -> int:
-    from checkvalve.pipeline import calibrate_refractive
+    from checkvalve.workflow.stages import calibrate_refractive
 
     _check_trials(args)
     run = calibrate_refractive(args.toml, args.out, args.trials, args.seed, args.force)
     if args.json:
         print(json.dumps(run.payload, indent=2))
     else:
-        print(f"Refractive indices from {args.toml} (Eq. 30); uncertainties: Eq. 31 bound, GUM and Monte Carlo std")
-        print(
-            f"  {'material':16s}{'n':>9s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'MC 95% interval':>20s}"
-            f"{'GUM ok':>8s}{'err [%]':>9s}   {'Table 3: n':>10s}{'Eq.31 [%]':>11s}{'err [%]':>9s}"
-        )
-        for name, d in run.payload["materials"].items():
-            mc, p = d["monte_carlo"], d["paper"]
-            lo, hi = mc["ci95"]
-            print(
-                f"  {name:16s}{d['n']:9.4f}{d['u_eq31_percent']:11.4f}{d['u_gum_percent']:9.4f}{mc['std_percent']:8.4f}"
-                f"   [{lo:.4f}, {hi:.4f}]{'yes' if mc['gum_validated'] else 'no':>8s}{_pct(d['error_percent']):>9s}"
-                f"   {_pct(p.get('paper_n')):>10s}{_pct(p.get('paper_u_eq31_percent')):>11s}"
-                f"{_pct(p.get('paper_error_percent')):>9s}"
-            )
-        print(
-            "  largest share of the GUM variance: "
-            + "; ".join(f"{r.sample.name} {r.gum.dominant()}" for r in run.results)
-        )
-        print("  GUM ok: the GUM interval agrees with the Monte Carlo one within the JCGM 101 8 tolerance (2 digits)")
+        print(run.summary())
     print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
     return 0
 
 
 def _cmd_lts(args) -> int:
-    from checkvalve.pipeline import calibrate_lts_geometry
+    from checkvalve.workflow.stages import calibrate_lts_geometry
 
     _check_trials(args)
     run = calibrate_lts_geometry(args.toml, args.out, args.indices, args.trials, args.seed, args.convert, args.force)
     if args.json:
         print(json.dumps(run.payload, indent=2))
     else:
-        source = f"indices from {args.indices}" if args.indices else "indices from the geometry file"
-        print(f"LTS actual scale factors from {args.toml} (Eqs. 32-41; {source})")
-        print(
-            f"  {'manifold':10s}{'C_act [mm/V]':>13s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'GUM ok':>8s}"
-            f"{'linearity [um]':>16s}{'oil gap [mm]':>14s}   {'paper [mm/V]':>12s}{'Eq.31 [%]':>11s}"
-        )
-        for name, d in run.payload["manifolds"].items():
-            mc, p = d["monte_carlo"], d["paper"]
-            print(
-                f"  {name:10s}{d['scale_factor_mm_per_v']:13.4f}{d['u_eq31_percent']:11.4f}{d['u_gum_percent']:9.4f}"
-                f"{mc['std_percent']:8.4f}{'yes' if mc['gum_validated'] else 'no':>8s}{d['linearity_um']:16.4f}"
-                f"{d['oil_gap_mm']:14.3f}   {_pct(p.get('paper_scale_factor')):>12s}"
-                f"{_pct(p.get('paper_u_eq31_percent')):>11s}"
-            )
-        print(
-            "  largest share of the GUM variance: "
-            + "; ".join(f"{r.manifold.name} {r.gum.dominant()}" for r in run.results)
-        )
+        print(run.summary())
     print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
     return 0
 
@@ -369,7 +330,7 @@ def _revolution_list(text: str | None) -> tuple[int, ...] | None:
 
 def _cmd_contact(args) -> int:
     from checkvalve.estimation.contact import ContactSettings
-    from checkvalve.pipeline import calibrate_contact
+    from checkvalve.workflow.stages import calibrate_contact
 
     param_sets, condition_sets, solver_sets = _split_sets(args.set)
     if condition_sets or solver_sets:
@@ -398,32 +359,7 @@ def _cmd_contact(args) -> int:
     if args.json:
         print(json.dumps(fit.to_dict(), indent=2))
     else:
-        print(
-            f"{args.valve} valve contact fit: {len(fit.experiments)} file(s), "
-            f"{fit.n_windows} window(s) of firm contact, "
-            f"{fit.n_samples} samples, IPOPT {fit.status} in {fit.iterations} iterations, {fit.wall_time:.1f} s"
-        )
-        for e in fit.experiments:
-            print(
-                f"  {e.source}: {e.crank.rpm:.2f} rpm (crank fit residual {e.crank.residual_rms * 1e6:.2f} um), "
-                f"{e.revolutions} revolution(s){' averaged' if e.averaged else ''}, noise {e.sigma_x * 1e6:.2f} um / "
-                f"{e.sigma_dP / 1e3:.2f} kPa, windows: "
-                + ", ".join(f"{w.contact} {w.intervals + 1}" for w in e.windows)
-            )
-        print(f"\n  {'parameter':10s}{'value':>13s}{'std. error':>12s}{'95% profile interval':>31s}  verdict")
-        for p in fit.parameters:
-            lo, hi = p.ci95_profile
-            ci = f"[{'-' if lo is None else f'{lo:.4g}'}, {'-' if hi is None else f'{hi:.4g}'}]"
-            print(
-                f"  {p.name:10s}{p.value:13.5g}{p.stderr:12.3g}{ci:>31s}  {p.identifiability}"
-                + (f" (bound {p.bound:.4g})" if p.bound is not None else "")
-                + f"  [{p.unit}]"
-            )
-            if p.note:
-                print(f"  {'':10s}{p.note}")
-        print(f"\n  rms residual {fit.rms_residual * 1e6:.2f} um, reduced chi-square {fit.chi2_reduced:.3f}")
-        for a, b, r in fit.correlated_pairs:
-            print(f"  strongly correlated: {a} and {b} ({r:+.3f})")
+        print(fit.summary())
     print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
     return 0
 
@@ -465,7 +401,7 @@ def _workflow_context(args):
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be at least 1, not {args.workers}")
     if args.scheduler:
-        from checkvalve.executors import check_scheduler
+        from checkvalve.workflow.executors import check_scheduler
 
         check_scheduler(args.scheduler)  # a wrong address fails before the calibrations run
     return RunContext(
@@ -487,8 +423,7 @@ def _print_stages(stages) -> None:
 def _cmd_run(args) -> int:
     from pathlib import Path
 
-    from checkvalve.recipes import load_recipes
-    from checkvalve.workflow import run_recipes
+    from checkvalve.workflow import load_recipes, run_recipes
 
     path = Path(args.recipe)
     if not path.is_file():
@@ -506,14 +441,14 @@ def _cmd_report(args) -> int:
     import time
     from pathlib import Path
 
-    from checkvalve.recipes import load_recipes
-    from checkvalve.workflow import run_recipes, write_report
+    from checkvalve.report.content import write_report
+    from checkvalve.workflow import load_recipes, run_recipes
 
     t0 = time.perf_counter()
     ctx = _workflow_context(args)
     recipes = load_recipes(args.recipes)
     stages = run_recipes(recipes, None, ctx)
-    files = write_report(stages, Path(args.recipes), ctx, " ".join(["calibrate", *sys.argv[1:]]))
+    files = write_report(stages, Path(args.recipes), ctx.out_root, " ".join(["calibrate", *sys.argv[1:]]))
     _print_stages(stages)
     bad = [s.name for s in stages.values() if not s.ok]
     print(f"wrote {', '.join(str(f) for f in files)} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)

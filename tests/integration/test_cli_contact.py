@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-import checkvalve.estimation.contact as contact_module
 from checkvalve.cli import main
+from checkvalve.estimation.contact.transcription import Problem
 from checkvalve.io import Traces, read_traces, write_traces
 
 from ..unit.estimation.test_contact import synthetic
@@ -78,13 +78,13 @@ def test_bad_input(capsys, tmp_path, trace_file):
 
 
 def test_an_ipopt_failure_exits_1_and_writes_nothing(capsys, tmp_path, trace_file, monkeypatch):
-    real = contact_module._solve
+    real = Problem.solve
 
     def failing(*args, **kwargs):
         sol, w, _, it = real(*args, **kwargs)
         return sol, w, "Restoration_Failed", it
 
-    monkeypatch.setattr(contact_module, "_solve", failing)
+    monkeypatch.setattr(Problem, "solve", failing)
     out = tmp_path / "f"
     code, _, err = run(capsys, "contact", trace_file, "--valve", "delivery", "--out", out, "--no-profiles")
     assert code == 1 and "IPOPT did not solve the contact fit: Restoration_Failed" in err

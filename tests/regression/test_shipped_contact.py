@@ -2,7 +2,7 @@
 
 import pytest
 
-from checkvalve.pipeline import calibrate_contact
+from checkvalve.workflow.stages import calibrate_contact
 
 from ..conftest import REPO
 

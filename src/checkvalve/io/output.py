@@ -7,11 +7,12 @@ import math
 import os
 import tempfile
 from collections.abc import Callable, Mapping
+from datetime import UTC, datetime
 from pathlib import Path
 
 from checkvalve.errors import OutputExistsError
 
-__all__ = ["write_files", "json_safe", "file_sha256"]
+__all__ = ["write_files", "json_safe", "file_sha256", "utc_now"]
 
 
 def _umask() -> int:
@@ -68,3 +69,8 @@ def file_sha256(path: str | Path) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def utc_now() -> str:
+    """The current time as stage records and reports stamp it: ``YYYY-MM-DD HH:MM:SS UTC``."""
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")

@@ -140,10 +140,10 @@ def test_preload_as_a_free_parameter(clean_delivery, pset):
 
 
 def test_a_profile_rise_with_another_parameter_at_its_search_bound_is_no_interval_end():
-    from checkvalve.estimation.contact import _crossing
+    from checkvalve.estimation.profile import crossing
 
     # (theta, delta chi-square, parameters pinned at a search bound there)
     points = [(-2.0, 9.0, ()), (-1.0, 1.0, ()), (0.0, 0.0, ()), (1.0, 1.0, (1,)), (2.0, 9.0, ())]
-    lo, pinned = _crossing(points, 4.0, -1)
+    lo, pinned = crossing(points, 4.0, -1)
     assert pinned == () and lo == pytest.approx(-1.5)  # sqrt(delta) linear: 1 -> 3 over one step, 2 at half
-    assert _crossing(points, 4.0, +1) == (None, (1,))  # the rise above passed a pinned point: not the data's
+    assert crossing(points, 4.0, +1) == (None, (1,))  # the rise above passed a pinned point: not the data's

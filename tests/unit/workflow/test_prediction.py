@@ -10,9 +10,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from checkvalve.executors import open_executor
 from checkvalve.parameters import load_condition
-from checkvalve.prediction import PREDICTIONS, CalibratedGroup, _draws, _moved, propagate_to_predictions
+from checkvalve.workflow.executors import open_executor
+from checkvalve.workflow.prediction import PREDICTIONS, CalibratedGroup, _draws, _moved, propagate_to_predictions
 
 KEYS = ("valve.delivery.k_seat", "valve.delivery.c_seat")
 

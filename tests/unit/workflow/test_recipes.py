@@ -7,7 +7,7 @@ import shutil
 import pytest
 
 from checkvalve.errors import ParameterError
-from checkvalve.recipes import contact_bounds, content_hash, dependency_order, load_recipe, load_recipes
+from checkvalve.workflow.recipes import contact_bounds, content_hash, dependency_order, load_recipe, load_recipes
 from tests.conftest import REPO
 
 SHIPPED = REPO / "calibration"

@@ -1,6 +1,8 @@
-"""Calibration runs end to end: read the inputs, fit, write the result files.
+"""The calibration stages end to end: read the inputs, fit (or predict), write the result files.
 
-Each function here is what one CLI subcommand calls; the report will call the same functions.
+Each ``calibrate_*`` function is what one CLI subcommand calls; the recipes of ``calibrate run`` /
+``calibrate report`` call the same functions (:mod:`checkvalve.workflow.runner`), and the pump stage,
+:func:`predict_pump`, too.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from pathlib import Path
 
 from checkvalve import __version__
 from checkvalve.estimation.cd import fit_discharge_coefficient, load_bench_data
-from checkvalve.io.output import file_sha256, write_files
+from checkvalve.io.output import file_sha256, json_safe, write_files
 from checkvalve.io.tables import parse_column_mapping
 from checkvalve.parameters import load_parameters, overlay_toml
 
@@ -26,6 +28,7 @@ __all__ = [
     "calibrate_refractive",
     "calibrate_lts_geometry",
     "calibrate_contact",
+    "predict_pump",
 ]
 
 
@@ -89,10 +92,69 @@ def calibrate_cd(
 
 @dataclass(frozen=True)
 class OpticsRun:
+    """What an optics calibration produced: its results, the output folder, the files, the JSON payload."""
+
     results: list
     out_dir: Path
     files: tuple[Path, ...]
     payload: dict
+
+    def summary(self) -> str:
+        """The indices (``calibrate refractive``) or scale factors (``calibrate lts``) as a table, with the
+        paper's values beside them."""
+        prov = self.payload["provenance"]
+        out: list[str] = []
+        if "materials" in self.payload:
+            out.append(
+                f"Refractive indices from {prov['input']} (Eq. 30); "
+                "uncertainties: Eq. 31 bound, GUM and Monte Carlo std"
+            )
+            out.append(
+                f"  {'material':16s}{'n':>9s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'MC 95% interval':>20s}"
+                f"{'GUM ok':>8s}{'err [%]':>9s}   {'Table 3: n':>10s}{'Eq.31 [%]':>11s}{'err [%]':>9s}"
+            )
+            for name, d in self.payload["materials"].items():
+                mc, p = d["monte_carlo"], d["paper"]
+                lo, hi = mc["ci95"]
+                out.append(
+                    f"  {name:16s}{d['n']:9.4f}{d['u_eq31_percent']:11.4f}{d['u_gum_percent']:9.4f}"
+                    f"{mc['std_percent']:8.4f}   [{lo:.4f}, {hi:.4f}]{'yes' if mc['gum_validated'] else 'no':>8s}"
+                    f"{_g4(d['error_percent']):>9s}"
+                    f"   {_g4(p.get('paper_n')):>10s}{_g4(p.get('paper_u_eq31_percent')):>11s}"
+                    f"{_g4(p.get('paper_error_percent')):>9s}"
+                )
+            out.append(
+                "  largest share of the GUM variance: "
+                + "; ".join(f"{r.sample.name} {r.gum.dominant()}" for r in self.results)
+            )
+            out.append(
+                "  GUM ok: the GUM interval agrees with the Monte Carlo one within the JCGM 101 8 tolerance (2 digits)"
+            )
+        else:
+            source = f"indices from {prov['indices']}" if prov.get("indices") else "indices from the geometry file"
+            out.append(f"LTS actual scale factors from {prov['input']} (Eqs. 32-41; {source})")
+            out.append(
+                f"  {'manifold':10s}{'C_act [mm/V]':>13s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'GUM ok':>8s}"
+                f"{'linearity [um]':>16s}{'oil gap [mm]':>14s}   {'paper [mm/V]':>12s}{'Eq.31 [%]':>11s}"
+            )
+            for name, d in self.payload["manifolds"].items():
+                mc, p = d["monte_carlo"], d["paper"]
+                out.append(
+                    f"  {name:10s}{d['scale_factor_mm_per_v']:13.4f}{d['u_eq31_percent']:11.4f}"
+                    f"{d['u_gum_percent']:9.4f}{mc['std_percent']:8.4f}{'yes' if mc['gum_validated'] else 'no':>8s}"
+                    f"{d['linearity_um']:16.4f}"
+                    f"{d['oil_gap_mm']:14.3f}   {_g4(p.get('paper_scale_factor')):>12s}"
+                    f"{_g4(p.get('paper_u_eq31_percent')):>11s}"
+                )
+            out.append(
+                "  largest share of the GUM variance: "
+                + "; ".join(f"{r.manifold.name} {r.gum.dominant()}" for r in self.results)
+            )
+        return "\n".join(out)
+
+
+def _g4(x) -> str:
+    return "-" if x is None else f"{x:.4g}"
 
 
 def _provenance(path: Path, trials, seed) -> dict:
@@ -333,3 +395,77 @@ def _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale
         "sensitivity_note": "d ln p / d ln s (offset, delay: d p / d ln s in SI)",
         "stderr_with_scale": total,
     }
+
+
+def predict_pump(
+    calibrations: Sequence,
+    conditions: Sequence[str],
+    out_dir: str | Path,
+    overlays: Sequence[str | Path] = (),
+    samples: int = 200,
+    seed: int = 0,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    say=None,
+) -> CalibrationRun:
+    """The pump's predictions at cyclic steady state with the calibrated uncertainty propagated.
+
+    ``calibrations`` are the earlier stages (:class:`checkvalve.workflow.runner.StageResult`) whose results
+    make the calibrated set (:func:`checkvalve.workflow.calibrated.calibrated_model`); ``conditions`` are
+    condition names. Monte Carlo (``samples`` draws, ``seed``) and GUM run on local processes or the Dask
+    ``scheduler``. Writes ``pump.json`` and the pump figures into ``out_dir`` (replacing them).
+    """
+    import time
+
+    import numpy as np
+
+    from checkvalve.parameters import load_condition
+    from checkvalve.report.pump import plot_budgets, plot_prediction_histograms, plot_pressures, plot_valve_flows
+    from checkvalve.workflow.calibrated import calibrated_model
+    from checkvalve.workflow.executors import open_executor
+    from checkvalve.workflow.prediction import propagate_to_predictions
+
+    out = Path(out_dir)
+    base = load_parameters(overlays=overlays)
+    pset, groups, held = calibrated_model(base, calibrations)
+    conditions = [load_condition(c) for c in conditions]
+    t0 = time.perf_counter()
+    last = [0.0]
+    say = say or (lambda m: None)
+
+    def progress(done: int, total: int) -> None:
+        now = time.perf_counter()
+        if done == total or now - last[0] > 5.0:
+            last[0] = now
+            say(f"{done}/{total} cyclic steady states ({now - t0:.0f} s)")
+
+    say(
+        f"{samples} Monte Carlo samples x {len(conditions)} conditions on "
+        + (scheduler or f"{workers or 'all'} local process(es)")
+    )
+    with open_executor(scheduler, workers) as executor:
+        result = propagate_to_predictions(pset, groups, conditions, samples, seed, executor, progress)
+    nominal = result.pop("nominal")
+    result["groups"] = [
+        {
+            "name": g.name,
+            "label": g.label,
+            "coordinates": list(g.coordinates),
+            "std": np.sqrt(np.diag(g.covariance)).tolist(),
+            "keys": list(g.keys),
+        }
+        for g in groups
+    ]
+    result["held_fixed"] = held
+    result["stiction_film_h_m"] = pset.disc.film_thickness
+    result["nominal"] = {name: res.to_dict() for name, res in nominal.items()}
+    result["calibrated_values"] = {k: v for k, v in pset.flat().items() if any(k in g.keys for g in groups)}
+    result["wall_time_s"] = time.perf_counter() - t0
+    writers = {
+        out / "pump.json": lambda p: p.write_text(json.dumps(json_safe(result), indent=1)),
+        out / "pump_pressures.png": lambda p: plot_pressures(nominal, p),
+        out / "pump_valve_flows.png": lambda p: plot_valve_flows(nominal, p),
+        out / "pump_histograms.png": lambda p: plot_prediction_histograms(result, p),
+        out / "pump_budgets.png": lambda p: plot_budgets(result, p),
+    }
+    return CalibrationRun(result=result, out_dir=out, files=tuple(write_files(writers, overwrite=True)))

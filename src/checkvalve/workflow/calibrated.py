@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from checkvalve.parameters import ParameterSet, with_values
-from checkvalve.prediction import CalibratedGroup
+from checkvalve.workflow.prediction import CalibratedGroup
 
 __all__ = ["calibrated_model"]
 

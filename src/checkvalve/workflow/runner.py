@@ -16,23 +16,19 @@ from __future__ import annotations
 import json
 import logging
 import os
-import platform
 import shutil
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from datetime import UTC, datetime
 from pathlib import Path
-
-import numpy as np
 
 from checkvalve import __version__
 from checkvalve.errors import CheckvalveError, OutputExistsError, ParameterError
-from checkvalve.io.output import json_safe, write_files
-from checkvalve.recipes import Recipe, contact_bounds, content_hash, dependency_order
+from checkvalve.io.output import utc_now
+from checkvalve.workflow.recipes import Recipe, contact_bounds, content_hash, dependency_order
 
-__all__ = ["StageResult", "RunContext", "run_recipes", "build_results", "write_report", "print_progress"]
+__all__ = ["StageResult", "RunContext", "RESULT_FILE", "run_recipes", "require_targets", "print_progress"]
 
 log = logging.getLogger(__name__)
 
@@ -100,10 +96,6 @@ class RunContext:
         log.info(message)
 
 
-def _now() -> str:
-    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
-
-
 def _load_record(out: Path, digest: str) -> StageResult | None:
     path = out / _RECORD
     try:
@@ -150,14 +142,14 @@ def _clear(out: Path) -> None:
 
 
 def _run_refractive(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
-    from checkvalve.pipeline import calibrate_refractive
+    from checkvalve.workflow.stages import calibrate_refractive
 
     run = calibrate_refractive(r.file("inputs.data"), out, r.get("options.trials"), r.get("options.seed", 0), True)
     return run.files, True, ""
 
 
 def _run_lts(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
-    from checkvalve.pipeline import calibrate_lts_geometry
+    from checkvalve.workflow.stages import calibrate_lts_geometry
 
     src = r.get("inputs.indices_from")
     indices = inputs[src].out_dir / RESULT_FILE["refractive"] if src else None
@@ -168,7 +160,7 @@ def _run_lts(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunCo
 
 
 def _run_cd(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
-    from checkvalve.pipeline import calibrate_cd
+    from checkvalve.workflow.stages import calibrate_cd
 
     run = calibrate_cd(
         r.file("inputs.data"),
@@ -187,7 +179,7 @@ def _run_cd(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunCon
 
 def _run_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
     from checkvalve.estimation.contact import ContactSettings
-    from checkvalve.pipeline import calibrate_contact
+    from checkvalve.workflow.stages import calibrate_contact
 
     src = r.get("inputs.lts_from")
     settings = ContactSettings(
@@ -212,56 +204,20 @@ def _run_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: R
 
 
 def _run_pump(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
-    from checkvalve.calibrated import calibrated_model
-    from checkvalve.executors import open_executor
-    from checkvalve.parameters import load_condition, load_parameters
-    from checkvalve.prediction import propagate_to_predictions
-    from checkvalve.report.pump import plot_budgets, plot_prediction_histograms, plot_pressures, plot_valve_flows
+    from checkvalve.workflow.stages import predict_pump
 
-    base = load_parameters(overlays=r.files.get("inputs.params", ()))
-    pset, groups, held = calibrated_model(base, [inputs[n] for n in r.needs["inputs.calibrations"]])
-    conditions = [load_condition(c) for c in r.get("predictions.conditions")]
-    samples = ctx.samples or r.get("predictions.samples", 200)
-    seed = r.get("predictions.seed", 0)
-    t0 = time.perf_counter()
-    last = [0.0]
-
-    def progress(done: int, total: int) -> None:
-        now = time.perf_counter()
-        if done == total or now - last[0] > 5.0:
-            last[0] = now
-            ctx.say(f"{r.name}: {done}/{total} cyclic steady states ({now - t0:.0f} s)")
-
-    ctx.say(
-        f"{r.name}: {samples} Monte Carlo samples x {len(conditions)} conditions on "
-        + (ctx.scheduler or f"{ctx.workers or 'all'} local process(es)")
+    run = predict_pump(
+        [inputs[n] for n in r.needs["inputs.calibrations"]],
+        r.get("predictions.conditions"),
+        out,
+        overlays=r.files.get("inputs.params", ()),
+        samples=ctx.samples or r.get("predictions.samples", 200),
+        seed=r.get("predictions.seed", 0),
+        scheduler=ctx.scheduler,
+        workers=ctx.workers,
+        say=lambda m: ctx.say(f"{r.name}: {m}"),
     )
-    with open_executor(ctx.scheduler, ctx.workers) as executor:
-        result = propagate_to_predictions(pset, groups, conditions, samples, seed, executor, progress)
-    nominal = result.pop("nominal")
-    result["groups"] = [
-        {
-            "name": g.name,
-            "label": g.label,
-            "coordinates": list(g.coordinates),
-            "std": np.sqrt(np.diag(g.covariance)).tolist(),
-            "keys": list(g.keys),
-        }
-        for g in groups
-    ]
-    result["held_fixed"] = held
-    result["stiction_film_h_m"] = pset.disc.film_thickness
-    result["nominal"] = {name: res.to_dict() for name, res in nominal.items()}
-    result["calibrated_values"] = {k: v for k, v in pset.flat().items() if any(k in g.keys for g in groups)}
-    result["wall_time_s"] = time.perf_counter() - t0
-    writers = {
-        out / RESULT_FILE["pump"]: lambda p: p.write_text(json.dumps(json_safe(result), indent=1)),
-        out / "pump_pressures.png": lambda p: plot_pressures(nominal, p),
-        out / "pump_valve_flows.png": lambda p: plot_valve_flows(nominal, p),
-        out / "pump_histograms.png": lambda p: plot_prediction_histograms(result, p),
-        out / "pump_budgets.png": lambda p: plot_budgets(result, p),
-    }
-    return write_files(writers, overwrite=True), True, ""
+    return run.files, True, ""
 
 
 _RUNNERS = {
@@ -308,7 +264,7 @@ def _execute_all(recipes: Sequence[Recipe], ctx: RunContext, done: Mapping[str, 
     n = min(len(side_by_side), ctx.workers or os.cpu_count() or 1)
     if n < 2:
         return [_execute(r, ctx.out_root / r.name, i, ctx) for r, i in zip(recipes, inputs, strict=True)]
-    from checkvalve.executors import open_executor
+    from checkvalve.workflow.executors import open_executor
 
     child = replace(ctx, progress=print_progress if ctx.progress else None)
     with open_executor(workers=n) as pool:
@@ -352,7 +308,7 @@ def run_recipes(
                 why = f"the earlier result {n!r} {done[n].status}" + (f": {done[n].message}" if done[n].message else "")
                 if strict_upstream:
                     raise r.error(key, why)
-                done[name] = StageResult(name, r.kind, "skipped", digest, why, out, (), 0.0, _now())
+                done[name] = StageResult(name, r.kind, "skipped", digest, why, out, (), 0.0, utc_now())
                 ctx.say(f"{name}: skipped ({why})")
                 continue
             cached = None if ctx.force else _load_record(out, digest)
@@ -375,7 +331,7 @@ def run_recipes(
                 out_dir=out,
                 files=files,
                 wall_time_s=wall,
-                created=_now(),
+                created=utc_now(),
                 inputs=r.input_files,
             )
             out.mkdir(parents=True, exist_ok=True)
@@ -385,140 +341,7 @@ def run_recipes(
     return done
 
 
-def versions() -> dict[str, str]:
-    """Versions of checkvalve, Python and the numerical libraries, for the provenance."""
-    import casadi
-    import scipy
-
-    return {
-        "checkvalve": __version__,
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "casadi": casadi.__version__,
-        "platform": platform.platform(),
-    }
-
-
 def require_targets(recipes: Mapping[str, Recipe], targets: Sequence[str]) -> None:
     for t in targets:
         if t not in recipes:
             raise ParameterError(f"no recipe {t!r} (recipes: {', '.join(recipes)})")
-
-
-# ----------------------------------------------------------------------------------------------
-# the report
-# ----------------------------------------------------------------------------------------------
-
-#: a neglected force below this fraction of the largest pressure force counts as negligible
-NEGLIGIBLE_FORCE_RATIO = 0.05
-
-
-def _summary(stages: Mapping[str, StageResult]) -> dict[str, dict[str, str]]:
-    """The key numbers, formatted with their standard uncertainty, for the top of the page."""
-    out: dict[str, dict[str, str]] = {}
-    for name, st in stages.items():
-        d = st.data
-        if not st.ok or not d:
-            out[f"{name}"] = {"value": st.status + (f": {st.message}" if st.message else ""), "source": name}
-            continue
-        if st.kind == "refractive":
-            for mat in ("hydraulic_oil", "acrylic"):
-                if mat in d["materials"]:
-                    m = d["materials"][mat]
-                    out[f"refractive index, {mat}"] = {
-                        "value": f"{m['n']:.5f} ± {m['monte_carlo']['std']:.2g}",
-                        "source": name,
-                    }
-        elif st.kind == "lts":
-            for man, m in d["manifolds"].items():
-                out[f"LTS scale factor, {man}"] = {
-                    "value": f"{m['scale_factor_mm_per_v']:.5g} ± {m['monte_carlo']['std']:.2g} mm/V "
-                    f"({m['monte_carlo']['std_percent']:.2g} %)",
-                    "source": name,
-                }
-        elif st.kind == "cd":
-            for n, p in d["parameters"].items():
-                out[f"Cd correlation {n}"] = {"value": f"{p['value']:.5g} ± {p['stderr']:.2g}", "source": name}
-        elif st.kind == "contact":
-            total = (d.get("scale_factor") or {}).get("stderr_with_scale", {})
-            for n in d["parameter_order"]:
-                p = d["parameters"][n]
-                label = f"{d['valve']} {n}"
-                if p["identifiability"] == "identifiable":
-                    u = total.get(n, p["stderr"])
-                    out[label] = {"value": f"{p['value']:.5g} ± {u:.2g} {p['unit']}", "source": name}
-                else:
-                    bound = f" (bound {p['bound']:.3g} {p['unit']})" if p["bound"] else ""
-                    out[label] = {"value": f"{p['identifiability']}{bound}", "source": name}
-        elif st.kind == "pump":
-            for c, entry in d["conditions"].items():
-                p = entry["predictions"]["delivery"]
-                mc = p["monte_carlo"]
-                interval = f", 95 % [{mc['ci95'][0]:.5g}, {mc['ci95'][1]:.5g}]" if mc else ""
-                out[f"delivery, {c}"] = {"value": f"{p['nominal']:.5g} cc/rev{interval}", "source": name}
-    return out
-
-
-def _force_budget(stages: Mapping[str, StageResult]) -> dict | None:
-    """The largest |F| of each force term while the disc is between seat and stop, against the pressure
-    force over the same phase, per condition and valve: does the paper's Section 5 claim hold here?"""
-    pump = next((s for s in stages.values() if s.kind == "pump" and s.ok and s.data), None)
-    if pump is None:
-        return None
-    conditions = {}
-    for c, nominal in pump.data["nominal"].items():
-        conditions[c] = {}
-        for v, terms in nominal["force_budget_open_n"].items():
-            pressure = terms["pressure"]
-            flow = max(terms["steady_flow"], terms["transient_flow"])
-            conditions[c][v] = {
-                "pressure": pressure,
-                "stiction": terms["stiction"],
-                "steady_flow": terms["steady_flow"],
-                "transient_flow": terms["transient_flow"],
-                "stiction_ratio": terms["stiction"] / pressure,
-                "flow_ratio": flow / pressure,
-                "stiction_negligible": bool(terms["stiction"] < NEGLIGIBLE_FORCE_RATIO * pressure),
-                "flow_forces_negligible": bool(flow < NEGLIGIBLE_FORCE_RATIO * pressure),
-            }
-    return {
-        "threshold": NEGLIGIBLE_FORCE_RATIO,
-        "paper": {"steady_flow_n": 0.2, "transient_flow_n": 2.2, "pressure_n_above": 85.0},
-        "stiction_film_h_m": pump.data.get("stiction_film_h_m"),
-        "conditions": conditions,
-    }
-
-
-def build_results(stages: Mapping[str, StageResult], recipes_dir: Path, command: str) -> dict:
-    """``results.json``: every stage's record and result, the summary, the force budget, provenance."""
-    return json_safe(
-        {
-            "title": "checkvalve calibration report",
-            "created": _now(),
-            "command": command,
-            "recipes": str(recipes_dir),
-            "status": "ok" if all(s.ok for s in stages.values()) else "failed",
-            "versions": versions(),
-            "summary": _summary(stages),
-            "force_budget": _force_budget(stages),
-            "stages": {n: {**s.record(), "cached": s.cached, "data": s.data} for n, s in stages.items()},
-            "figures": {n: [f"{n}/{f}" for f in s.files if f.endswith(".png")] for n, s in stages.items()},
-        }
-    )
-
-
-def write_report(stages: Mapping[str, StageResult], recipes_dir: Path, ctx: RunContext, command: str) -> list[Path]:
-    """Write ``index.html`` and ``results.json`` into ``ctx.out_root`` (both or neither)."""
-    from checkvalve.report.html import render_page
-
-    results = build_results(stages, recipes_dir, command)
-    page = render_page(results, ctx.out_root)
-    root = ctx.out_root
-    return write_files(
-        {
-            root / "results.json": lambda p: p.write_text(json.dumps(results, indent=1)),
-            root / "index.html": lambda p: p.write_text(page, encoding="utf-8"),
-        },
-        overwrite=True,
-    )

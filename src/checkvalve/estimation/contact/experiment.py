@@ -1,0 +1,232 @@
+"""One trace file prepared for the contact fit: positions, pressure difference, revolutions, noise, windows.
+
+Which samples are fitted (windows of firm contact) is explained in the package docstring of
+:mod:`checkvalve.estimation.contact`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from checkvalve.errors import DatasetError, ParameterError
+from checkvalve.estimation.contact.settings import PHASES, ContactSettings
+from checkvalve.estimation.crank import CrankFit, fit_crank
+from checkvalve.io.traces import Traces
+from checkvalve.parameters import ParameterSet
+from checkvalve.physics.kinematics import circle_area
+from checkvalve.physics.valve import spring_force
+
+__all__ = ["Window", "Experiment", "noise_std", "prepare_experiment", "load_shape"]
+
+_PRESSURE_SIGMA_FLOOR = 300.0  # Pa: the interpolation error of 10 kHz pressures near valve events
+_POSITION_SIGMA_FLOOR = 1e-7  # m
+_MAX_GAP = 3  # samples: shorter gaps between windows of the same contact are closed
+
+
+@dataclass(frozen=True)
+class Window:
+    """Samples ``start..stop`` (inclusive) in contact with the ``contact``: ``"seat"``, ``"stop"``, or
+    ``"switched"`` (Eq. 15 with its switches: the whole record, ``phases="all"``)."""
+
+    start: int
+    stop: int
+    contact: str
+
+    @property
+    def intervals(self) -> int:
+        return self.stop - self.start
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One trace file, prepared for the fit: the samples, the windows, the noise levels."""
+
+    source: str
+    time: np.ndarray
+    position: np.ndarray
+    dP: np.ndarray
+    dP_rate: np.ndarray
+    angle_deg: np.ndarray
+    windows: tuple[Window, ...]
+    sigma_x: float
+    sigma_dP: float
+    crank: CrankFit
+    revolutions: int
+    averaged: bool
+
+    @property
+    def n_fitted(self) -> int:
+        return sum(w.intervals + 1 for w in self.windows)
+
+
+def noise_std(y: np.ndarray) -> float:
+    """Robust white-noise standard deviation from second differences: 1.4826 MAD / sqrt(6)."""
+    d2 = np.diff(np.asarray(y, dtype=float), 2)
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+
+
+def _positions(traces: Traces, valve: str, where: str, lts, scale_factor) -> np.ndarray:
+    ch = traces.channels
+    if f"{valve}_position" in ch:
+        return ch[f"{valve}_position"]
+    voltage = f"{valve}_lts_voltage"
+    if voltage not in ch:
+        raise DatasetError(f"{where}: missing channel '{valve}_position' (or '{voltage}')")
+    if lts is not None:
+        from checkvalve.estimation.optics import positions_from_voltages
+
+        return positions_from_voltages(ch[voltage], lts)[0]
+    if scale_factor is not None:
+        return scale_factor * ch[voltage]  # Eq. (41)
+    raise DatasetError(
+        f"{where}: channel '{voltage}' needs a scale factor: give --lts lts.json (the exact relation of "
+        "calibrate lts) or --scale-factor MM_PER_V"
+    )
+
+
+def _revolution_slices(t: np.ndarray, crank: CrankFit, wanted) -> list[slice]:
+    half = 0.5 * float(np.median(np.diff(t)))  # a TDC within half a sample of either end counts
+    tdc = crank.tdc_times(t[0] - half, t[-1] + half)
+    revs = [
+        slice(int(np.searchsorted(t, a)), int(np.searchsorted(t, b))) for a, b in zip(tdc[:-1], tdc[1:], strict=True)
+    ]
+    if wanted is None:
+        return revs or [slice(0, t.size)]
+    bad = [k for k in wanted if not 0 <= k < len(revs)]
+    if bad:
+        raise ParameterError(
+            f"revolution(s) {bad} do not exist: the record has {len(revs)} complete revolution(s) (0-based)"
+        )
+    return [revs[k] for k in wanted]
+
+
+def _firm_windows(
+    x, dP, pset: ParameterSet, valve: str, sigma_x, sigma_dP, settings: ContactSettings
+) -> tuple[Window, ...]:
+    d = pset.disc
+    x_stop = pset.valve(valve).x_stop
+    if settings.phases == "all":
+        return (Window(0, int(x.size) - 1, "switched"),)
+    push = dP * circle_area(d.d_valve) + spring_force(x, d.k_spring, d.x_preload)  # Eqs. (13)-(14)
+    margin = settings.margin_sigmas * sigma_dP * circle_area(d.d_valve)
+    if settings.phases == "position":
+        margin = -np.inf  # whatever pushes the disc
+    band = 3.0 * sigma_x
+    seat = (x < band) & (push < -margin)
+    stop = (x > x_stop - band) & (push > margin)
+    out = []
+    for contact, mask in (("seat", seat), ("stop", stop)):
+        mask = _close_gaps(mask, _MAX_GAP)
+        edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+        for a, b in zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0] - 1, strict=True):
+            if b - a + 1 >= settings.min_window:
+                out.append(Window(int(a), int(b), contact))
+    return tuple(sorted(out, key=lambda w: w.start))
+
+
+def _close_gaps(mask: np.ndarray, gap: int) -> np.ndarray:
+    """Fill runs of at most ``gap`` False samples between True ones (a noisy sample must not split a window)."""
+    out = mask.copy()
+    idx = np.nonzero(mask)[0]
+    for a, b in zip(idx[:-1], idx[1:], strict=True):
+        if 1 < b - a <= gap + 1:
+            out[a:b] = True
+    return out
+
+
+def prepare_experiment(
+    traces: Traces,
+    valve: str,
+    pset: ParameterSet,
+    settings: ContactSettings,
+    where: str,
+    lts=None,
+    scale_factor: float | None = None,
+) -> Experiment:
+    """Positions, pressure difference, crank angle, revolutions, noise levels and windows of one file."""
+    if valve not in ("inlet", "delivery"):
+        raise ParameterError(f"valve must be 'inlet' or 'delivery', not {valve!r}")
+    if settings.phases not in PHASES:
+        raise ParameterError(f"phases must be one of {', '.join(PHASES)}, not {settings.phases!r}")
+    ch = traces.channels
+    x = _positions(traces, valve, where, lts, scale_factor)
+    dP = (
+        ch["tank_pressure"] - ch["cylinder_pressure"]
+        if valve == "inlet"
+        else ch["cylinder_pressure"] - ch["load_pressure"]
+    )
+    t = ch["time"]
+    crank = fit_crank(
+        t, ch["piston_position"], pset.pump.crank_radius, pset.pump.rod_length, traces.pump_speed_rpm, where
+    )
+    slices = _revolution_slices(t, crank, settings.revolutions)
+    if settings.phase_average and len(slices) > 1:
+        # every revolution resampled at the crank angles of the first one, then averaged
+        ref = slices[0]
+        t_used = t[ref]
+        phase = crank.angle(t_used)
+        xs, ps = [], []
+        for s in slices:
+            th = crank.angle(t[s])
+            shift = 2 * math.pi * round((th[0] - phase[0]) / (2 * math.pi))
+            xs.append(np.interp(phase + shift, th, x[s]))
+            ps.append(np.interp(phase + shift, th, dP[s]))
+        x_used, dP_used = np.mean(xs, axis=0), np.mean(ps, axis=0)
+        reduction = math.sqrt(len(slices))
+    else:
+        idx = np.concatenate([np.arange(s.start, s.stop) for s in slices])
+        t_used, x_used, dP_used, reduction = t[idx], x[idx], dP[idx], 1.0
+    sigma_x = settings.position_sigma or max(noise_std(x_used), _POSITION_SIGMA_FLOOR)
+    sigma_dP = (
+        settings.pressure_sigma / reduction
+        if settings.pressure_sigma
+        else max(noise_std(dP_used), _PRESSURE_SIGMA_FLOOR)
+    )
+    opening = 10.0 * sigma_x + 5e-6
+    if np.max(x_used) < opening:
+        raise DatasetError(
+            f"{where}: the {valve} valve never opens in the data (largest position "
+            f"{np.max(x_used) * 1e6:.3g} um, below {opening * 1e6:.3g} um)"
+        )
+    windows = _firm_windows(x_used, dP_used, pset, valve, sigma_x, sigma_dP, settings)
+    if not windows:
+        raise DatasetError(
+            f"{where}: the {valve} disc is never in firm contact with its seat or stop (no window to fit)"
+        )
+    gaps = np.diff(t_used)
+    if np.any(gaps > 1.5 * np.median(gaps)):  # windows must not span a cut between revolutions
+        cuts = np.nonzero(gaps > 1.5 * np.median(gaps))[0]
+        windows = tuple(w2 for w in windows for w2 in _split(w, cuts) if w2.intervals + 1 >= settings.min_window)
+    angle = np.degrees(np.mod(crank.angle(t_used), 2 * math.pi))
+    return Experiment(
+        source=where,
+        time=t_used,
+        position=x_used,
+        dP=dP_used,
+        dP_rate=np.gradient(dP_used, t_used),
+        angle_deg=angle,
+        windows=windows,
+        sigma_x=float(sigma_x),
+        sigma_dP=float(sigma_dP),
+        crank=crank,
+        revolutions=len(slices),
+        averaged=bool(settings.phase_average and len(slices) > 1),
+    )
+
+
+def _split(w: Window, cuts: np.ndarray) -> list[Window]:
+    inside = [c for c in cuts if w.start <= c < w.stop]
+    bounds = [w.start, *[c + 1 for c in inside]]
+    ends = [*inside, w.stop]
+    return [Window(a, b, w.contact) for a, b in zip(bounds, ends, strict=True)]
+
+
+def load_shape(e: Experiment, win: Window, pset: ParameterSet, valve: str) -> np.ndarray:
+    """The measured push into the contact over a window, scaled to 1 at its largest (for the seating term)."""
+    d = pset.disc
+    sl = slice(win.start, win.stop + 1)
+    push = np.abs(e.dP[sl] * circle_area(d.d_valve) + spring_force(e.position[sl], d.k_spring, d.x_preload))
+    return push / max(float(np.max(push)), 1e-12)

@@ -1,0 +1,165 @@
+"""The contact fit: IPOPT on the transcribed windows, Gauss-Newton covariance, profiles, restarts."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+
+import numpy as np
+from scipy import stats
+
+from checkvalve.errors import EstimationError, ParameterError
+from checkvalve.estimation.contact.experiment import Experiment
+from checkvalve.estimation.contact.result import ContactFit, estimate_from_profile
+from checkvalve.estimation.contact.settings import (
+    DEFAULT_FREE,
+    FREE_PARAMETERS,
+    ContactSettings,
+    theta_of,
+    value_of,
+)
+from checkvalve.estimation.contact.transcription import build_problem, covariance
+from checkvalve.estimation.profile import profile_likelihood
+from checkvalve.parameters import ParameterSet
+
+__all__ = ["fit_contact"]
+
+#: a profile point below the optimum's objective by more than this fraction of the interval threshold
+#: restarts the fit from it (less moves the interval ends by a few per cent of their half width)
+_RESTART_FRACTION = 0.1
+_MAX_RESTARTS = 2
+_AT_BOUND = 0.01  # theta units (decades, um, us): this close to its search bound a parameter is pinned there
+
+
+def fit_contact(
+    experiments: Sequence[Experiment],
+    pset: ParameterSet,
+    valve: str,
+    free: Sequence[str] = DEFAULT_FREE,
+    settings: ContactSettings | None = None,
+    start: dict[str, float] | None = None,
+    profiles: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> ContactFit:
+    """Fit the free parameters of one valve to one or more prepared experiments (package docstring).
+
+    ``start`` gives starting values by name (SI); the default is the parameter set (0 for offset and
+    delay). Raises :class:`ParameterError` for an unknown free parameter and :class:`EstimationError`
+    when IPOPT fails at the optimum (its status is in the message).
+    """
+    settings = settings or ContactSettings()
+    free = list(dict.fromkeys(free))
+    unknown = [n for n in free if n not in FREE_PARAMETERS]
+    if unknown or not free:
+        raise ParameterError(
+            f"unknown free parameter(s) {', '.join(unknown) or '(none given)'}; valid: {', '.join(FREE_PARAMETERS)}"
+        )
+    t_start = time.perf_counter()
+    problem = build_problem(experiments, pset, valve, free, settings)
+    flat = pset.flat()
+    theta0 = np.array(
+        [
+            theta_of(
+                n, (start or {}).get(n, flat[FREE_PARAMETERS[n][1].format(v=valve)] if FREE_PARAMETERS[n][1] else 0.0)
+            )
+            for n in free
+        ]
+    )
+    theta0 = np.clip(theta0, problem.lbx[: len(free)], problem.ubx[: len(free)])
+    sol, w_opt, status, iters = problem.solve(problem.w0_builder(theta0))
+    n_samples = sum(e.n_fitted for e in experiments)
+    for restart in range(_MAX_RESTARTS + 1):
+        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            raise EstimationError(f"IPOPT did not solve the contact fit: {status} after {iters} iterations")
+        misfit, prior = (np.asarray(v).ravel() for v in problem.objective_parts(w_opt))
+        f_opt = float(misfit[0] + np.sum(prior))
+        chi2_red = float(misfit[0]) / max(n_samples - len(free), 1)
+        cov = covariance(problem, w_opt)
+        theta = w_opt[: len(free)]
+        threshold = float(stats.chi2.ppf(settings.level, 1)) * max(1.0, chi2_red)
+        estimates, better = [], None
+        for j, name in enumerate(free):
+            contact = name.rsplit("_", 1)[-1]
+            unseen = contact in ("seat", "stop") and not any(
+                w.contact in (contact, "switched") for e in experiments for w in e.windows
+            )
+            if unseen:  # the data do not involve this parameter: its profile is flat, no need to compute it
+                est = replace(
+                    estimate_from_profile(name, theta[j], cov[j, j], (), threshold),
+                    ci95_profile=(None, None),
+                    identifiability="not_identifiable",
+                    note=f"no window of firm {contact} contact: the disc is never pressed onto its {contact} by "
+                    f"more than the noise force, so the data say nothing about it",
+                )
+            else:
+                sd_j = math.sqrt(cov[j, j]) if np.isfinite(cov[j, j]) and cov[j, j] > 0 else settings.profile_step
+                first = float(np.clip(0.5 * sd_j, 1e-6, settings.profile_step))
+                prof, best = (
+                    profile_likelihood(
+                        problem,
+                        sol,
+                        w_opt,
+                        j,
+                        threshold,
+                        first_step=first,
+                        step=settings.profile_step,
+                        max_steps=settings.profile_max_steps,
+                        name=name,
+                        display=lambda th, n=name: value_of(n, th),
+                        progress=progress,
+                        at_bound=_AT_BOUND,
+                    )
+                    if profiles
+                    else ((), None)
+                )
+                if best is not None and (better is None or best[0] < better[0]):
+                    better = best
+                est = estimate_from_profile(name, theta[j], cov[j, j], prof, threshold, free)
+            estimates.append(est)
+        # a profile that went below the optimum found a better one: start again from there
+        if better is None or better[0] > f_opt - _RESTART_FRACTION * threshold or restart == _MAX_RESTARTS:
+            break
+        if progress is not None:
+            progress(f"a profile point lowers the objective by {f_opt - better[0]:.3g}: refitting from it")
+        sol, w_opt, status, more = problem.solve(better[1])
+        iters += more
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd, sd)
+    pairs = tuple(
+        (free[i], free[k], float(corr[i, k]))
+        for i in range(len(free))
+        for k in range(i + 1, len(free))
+        if abs(corr[i, k]) > 0.95
+    )
+    model = np.asarray(problem.residual_fn(w_opt)).ravel()
+    fitted, offset_pos, measured_all, model_all = [], 0, [], []
+    for e in experiments:
+        full = np.full(e.position.size, np.nan)
+        for win in e.windows:
+            n = win.intervals + 1
+            full[win.start : win.stop + 1] = model[offset_pos : offset_pos + n]
+            measured_all.append(e.position[win.start : win.stop + 1])
+            model_all.append(model[offset_pos : offset_pos + n])
+            offset_pos += n
+        fitted.append(full)
+    rms = float(np.sqrt(np.mean((np.concatenate(measured_all) - np.concatenate(model_all)) ** 2)))
+    return ContactFit(
+        valve=valve,
+        parameters=tuple(estimates),
+        correlation=corr,
+        correlated_pairs=pairs,
+        rms_residual=rms,
+        chi2_reduced=chi2_red,
+        success=True,
+        status=status,
+        iterations=iters,
+        n_samples=n_samples,
+        n_windows=sum(len(e.windows) for e in experiments),
+        wall_time=time.perf_counter() - t_start,
+        experiments=tuple(experiments),
+        fitted_positions=tuple(fitted),
+        settings=settings,
+    )

@@ -1,0 +1,232 @@
+"""The contact fit's NLP: Radau IIA multiple shooting over the windows, its start, covariance and solve.
+
+The transcription is described in the package docstring of :mod:`checkvalve.estimation.contact`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from checkvalve.errors import EstimationError
+from checkvalve.estimation.contact.experiment import Experiment, load_shape
+from checkvalve.estimation.contact.settings import FREE_PARAMETERS, LINEAR_UNIT, ContactSettings, theta_of
+from checkvalve.model import parameter_names, valve_only_model
+from checkvalve.parameters import ParameterSet
+
+__all__ = ["Problem", "build_problem", "covariance"]
+
+_X_SCALE, _V_SCALE = 1e-3, 0.1  # states scaled to mm and 0.1 m/s
+_RADAU_A = np.array([[5.0 / 12.0, -1.0 / 12.0], [3.0 / 4.0, 1.0 / 4.0]])
+_RADAU_C = np.array([1.0 / 3.0, 1.0])
+
+
+@dataclass
+class Problem:
+    """The transcribed NLP of one fit: IPOPT solver, bounds, prior, and the functions the fit evaluates."""
+
+    solver: ca.Function
+    w0_builder: Callable
+    n_theta: int
+    lbx: np.ndarray
+    ubx: np.ndarray
+    theta_prior: np.ndarray
+    prior_sigma: np.ndarray
+    objective_parts: ca.Function  # w -> (data misfit, prior per parameter)
+    jac_g: ca.Function
+    hessian: np.ndarray | sp.spmatrix
+    residual_fn: ca.Function  # w -> model positions at the fitted samples
+    n_g: int
+
+    def solve(self, w0, lbx=None, ubx=None, lam_x0=None, lam_g0=None):
+        """IPOPT from ``w0`` (bounds default to the problem's; multipliers warm-start it): (sol, w, status, iters)."""
+        args = {
+            "x0": w0,
+            "lbg": 0.0,
+            "ubg": 0.0,
+            "lbx": self.lbx if lbx is None else lbx,
+            "ubx": self.ubx if ubx is None else ubx,
+        }
+        if lam_x0 is not None:
+            args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        sol = self.solver(**args)
+        st = self.solver.stats()
+        return sol, np.asarray(sol["x"]).ravel(), st["return_status"], int(st["iter_count"])
+
+
+def _interval_function(f_model, nsub: int, h: float, n_theta: int, psym_of) -> ca.Function:
+    """Residuals of one sample interval: Radau IIA stages of ``nsub`` substeps and continuity."""
+    X0, X1 = ca.SX.sym("X0", 2), ca.SX.sym("X1", 2)
+    Z = ca.SX.sym("Z", 2, 2 * nsub)
+    d = ca.SX.sym("d", 2)  # pressure difference at both ends
+    th = ca.SX.sym("th", n_theta)
+    p = psym_of(th)
+    scale = ca.DM([_X_SCALE, _V_SCALE])
+    hs = h / nsub
+
+    def rhs(zs, dp):
+        return f_model(zs * scale, ca.vertcat(dp, 0.0), p)[0] / scale
+
+    res, Xs = [], X0
+    for s in range(nsub):
+        stages = [Z[:, 2 * s], Z[:, 2 * s + 1]]
+        taus = [(s + _RADAU_C[i]) / nsub for i in range(2)]
+        F = [rhs(stages[i], d[0] + (d[1] - d[0]) * taus[i]) for i in range(2)]
+        for i in range(2):
+            res.append(stages[i] - Xs - hs * (_RADAU_A[i, 0] * F[0] + _RADAU_A[i, 1] * F[1]))
+        Xs = stages[1]
+    res.append(X1 - Xs)
+    return ca.Function("interval", [X0, X1, ca.vec(Z), d, th], [ca.vertcat(*res)])
+
+
+def build_problem(
+    experiments: Sequence[Experiment], pset: ParameterSet, valve: str, free: Sequence[str], settings: ContactSettings
+):
+    names = parameter_names(pset)
+    flat = pset.flat()
+    p_base = np.array([flat[k] for k in names[:-3]] + [0.0, 0.0, 0.0])  # condition entries: unused here
+    n_theta = len(free)
+    keys = {n: (FREE_PARAMETERS[n][1] or "").format(v=valve) for n in free}
+
+    def psym_of(th):
+        """The model's parameter vector with the free entries (not offset and delay, which act on the
+        data) taken from ``th``."""
+        p = ca.SX(p_base)
+        for j, n in enumerate(free):
+            if keys[n]:
+                p[names.index(keys[n])] = 10.0 ** th[j]
+        return p
+
+    h_values = {round(float(np.median(np.diff(e.time))), 12) for e in experiments}
+    switched = replace(pset.model, contact_width=settings.contact_width)
+    models = {c: valve_only_model(names, pset.model, valve, active_contact=c) for c in ("seat", "stop")}
+    models["switched"] = valve_only_model(names, switched, valve)
+    nsub = settings.substeps
+    interval = {(c, h): _interval_function(models[c], nsub, h, n_theta, psym_of) for c in models for h in h_values}
+    theta = ca.MX.sym("theta", n_theta)
+    j_delay = free.index("delay") if "delay" in free else None
+    j_offset = free.index("offset") if "offset" in free else None
+    blocks, cons, misfit, model_pos, inits = [], [], 0, [], []
+    for e in experiments:
+        h = round(float(np.median(np.diff(e.time))), 12)
+        for win in e.windows:
+            a, b = win.start, win.stop
+            N = win.intervals
+            X = ca.MX.sym("X", 2, N + 1)
+            Zv = ca.MX.sym("Z", 4 * nsub, N)
+            dP = ca.DM(np.vstack([e.dP[a:b], e.dP[a + 1 : b + 1]]))
+            if j_delay is not None:  # dP(t - delay) to first order in the delay
+                rate = ca.DM(np.vstack([e.dP_rate[a:b], e.dP_rate[a + 1 : b + 1]]))
+                dP = dP - theta[j_delay] * LINEAR_UNIT * rate
+            g = interval[(win.contact, h)].map(N)(X[:, :-1], X[:, 1:], Zv, dP, ca.repmat(theta, 1, N))
+            blocks += [ca.vec(X), ca.vec(Zv)]
+            cons.append(ca.vec(g))
+            offset = theta[j_offset] * LINEAR_UNIT if j_offset is not None else 0.0
+            measured = ca.DM(e.position[a : b + 1]).T - offset
+            predicted = X[0, :] * _X_SCALE
+            if settings.seating_sigma > 0:  # um, times the window's normalised load
+                seating = ca.MX.sym("seating")
+                blocks.append(seating)
+                predicted = predicted + seating * LINEAR_UNIT * ca.DM(load_shape(e, win, pset, valve)).T
+                misfit = misfit + (seating * LINEAR_UNIT / settings.seating_sigma) ** 2
+            misfit = misfit + ca.sumsqr((predicted - measured) / e.sigma_x)
+            model_pos.append(predicted.T + offset)
+            inits.append((e, win, h))
+    theta_prior = np.array([theta_of(n, flat[keys[n]]) if keys[n] else 0.0 for n in free])
+    prior_sigma = np.array([settings.prior_decades if FREE_PARAMETERS[n][0] == "log" else 100.0 for n in free])
+    prior_terms = ((theta - ca.DM(theta_prior)) / ca.DM(prior_sigma)) ** 2
+    f = misfit + ca.sum1(prior_terms)
+    w = ca.vertcat(theta, *blocks)
+    G = ca.vertcat(*cons)
+    H = ca.hessian(f, w)[0]  # constant: the objective is quadratic in the unknowns (Gauss-Newton)
+    opts = {
+        "print_time": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": settings.max_iter,
+        "ipopt.tol": settings.tol,
+        "ipopt.warm_start_init_point": "yes",
+        "ipopt.warm_start_bound_push": 1e-9,
+        "ipopt.warm_start_mult_bound_push": 1e-9,
+        "ipopt.mu_init": 1e-2,
+    }
+    solver = ca.nlpsol("contact", "ipopt", {"x": w, "f": f, "g": G}, opts)
+    lo = np.array([theta_of(n, settings.bounds_of(n)[0]) for n in free])
+    hi = np.array([theta_of(n, settings.bounds_of(n)[1]) for n in free])
+    n_w = w.size1()
+    lbx = np.full(n_w, -np.inf)
+    ubx = np.full(n_w, np.inf)
+    lbx[:n_theta], ubx[:n_theta] = lo, hi
+    H_num = ca.Function("H", [w], [H])(np.zeros(n_w))
+    return Problem(
+        solver=solver,
+        w0_builder=_initialiser(inits, interval, nsub, n_theta, settings.seating_sigma > 0),
+        n_theta=n_theta,
+        lbx=lbx,
+        ubx=ubx,
+        theta_prior=theta_prior,
+        prior_sigma=prior_sigma,
+        objective_parts=ca.Function("parts", [w], [misfit, prior_terms]),
+        jac_g=ca.Function("jac_g", [w], [ca.jacobian(G, w)]),
+        hessian=sp.csc_matrix(H_num.sparse() if hasattr(H_num, "sparse") else np.asarray(H_num)),
+        residual_fn=ca.Function("model_positions", [w], [ca.vertcat(*model_pos)]),
+        n_g=G.size1(),
+    )
+
+
+def _initialiser(inits, interval, nsub, n_theta, seating: bool):
+    """``w0(theta)``: the windows simulated forward with the same discretisation (a feasible start)."""
+    solvers = {}
+    for key, fn in interval.items():
+        U = ca.SX.sym("U", 2 + 4 * nsub)
+        Xk, d, th = ca.SX.sym("Xk", 2), ca.SX.sym("d", 2), ca.SX.sym("th", n_theta)
+        residual = fn(Xk, U[:2], U[2:], d, th)
+        solvers[key] = ca.rootfinder(
+            f"step_{key[0]}",
+            "newton",
+            ca.Function("r", [U, ca.vertcat(Xk, d, th)], [residual]),
+            {"abstol": 1e-12, "max_iter": 60, "error_on_fail": False},
+        )
+
+    def build(theta: np.ndarray) -> np.ndarray:
+        parts = [theta]
+        for e, win, h in inits:
+            a, N = win.start, win.intervals
+            rf = solvers[(win.contact, h)]
+            X = np.zeros((2, N + 1))
+            Z = np.zeros((4 * nsub, N))
+            v0 = (e.position[a + 1] - e.position[a]) / (e.time[a + 1] - e.time[a])
+            X[:, 0] = [e.position[a] / _X_SCALE, v0 / _V_SCALE]
+            for k in range(N):
+                guess = np.tile(X[:, k], 1 + 2 * nsub)
+                sol = np.asarray(rf(guess, np.concatenate([X[:, k], e.dP[a + k : a + k + 2], theta]))).ravel()
+                X[:, k + 1], Z[:, k] = sol[:2], sol[2:]
+            if not np.all(np.isfinite(X)):
+                raise EstimationError(
+                    f"{e.source}: the window at samples {win.start}-{win.stop} cannot be simulated from the "
+                    "start values"
+                )
+            parts += [X.ravel(order="F"), Z.ravel(order="F"), [0.0] if seating else []]  # seating starts at zero
+        return np.concatenate(parts)
+
+    return build
+
+
+def covariance(problem: Problem, w: np.ndarray) -> np.ndarray:
+    """Parameter block of the inverse KKT matrix of the Gauss-Newton problem (f = sum r^2, so J^T J = H/2)."""
+    A = problem.jac_g(w)
+    A = sp.csc_matrix(A.sparse()) if hasattr(A, "sparse") else sp.csc_matrix(np.asarray(A))
+    n = w.size
+    K = sp.bmat([[problem.hessian / 2.0, A.T], [A, None]], format="csc")
+    rhs = np.zeros((n + problem.n_g, problem.n_theta))
+    rhs[np.arange(problem.n_theta), np.arange(problem.n_theta)] = 1.0
+    try:
+        sol = spla.splu(K).solve(rhs)
+    except RuntimeError:  # singular KKT: no covariance
+        return np.full((problem.n_theta, problem.n_theta), np.inf)
+    return sol[: problem.n_theta, :]

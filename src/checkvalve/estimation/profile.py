@@ -1,0 +1,118 @@
+"""Profile likelihood of any transcribed fit: the objective with one parameter fixed, stepping out from the optimum.
+
+The contact fit uses it for its intervals and verdicts (:mod:`checkvalve.estimation.contact`); any fit
+whose NLP offers the small protocol of :func:`profile_likelihood` can.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+__all__ = ["profile_likelihood", "crossing"]
+
+log = logging.getLogger(__name__)
+
+
+def profile_likelihood(
+    problem,
+    sol,
+    w_opt: np.ndarray,
+    j: int,
+    threshold: float,
+    *,
+    first_step: float,
+    step: float,
+    max_steps: int,
+    name: str = "",
+    display: Callable[[float], float] = float,
+    progress: Callable[[str], None] | None = None,
+    at_bound: float = 0.01,
+):
+    """Delta chi-square of the misfit plus the other priors, stepping out from the optimum each way.
+
+    ``problem`` is any transcribed fit with ``n_theta`` parameters first in its unknowns ``w``, bounds
+    ``lbx`` / ``ubx``, ``objective_parts(w) -> (misfit, prior per parameter)``, ``w0_builder(theta)`` (a
+    cold start) and ``solve(w0, lbx, ubx, lam_x0, lam_g0) -> (sol, w, status, iterations)`` (IPOPT's
+    ``sol`` with its multipliers); ``sol`` and ``w_opt`` are the optimum. Parameter ``j`` is fixed on a
+    grid stepping out each way; the others are re-optimised, warm-started from the previous point.
+
+    The first step is ``first_step`` (the caller gives e.g. half the Gauss-Newton standard error); it
+    doubles while the profile stays flat, up to four times ``step``, for at most ``max_steps`` points
+    a side, and a side ends once the rise passes 1.5 ``threshold``. Each point records the other
+    parameters that lie within ``at_bound`` of a search bound there (see :func:`crossing`). ``display``
+    turns a coordinate into the value shown by ``progress``.
+
+    Returns
+    -------
+    points : tuple of (theta_j, delta, pinned)
+        Sorted by ``theta_j``; the optimum is the point with ``delta == 0``.
+    best : (float, numpy.ndarray) or None
+        The lowest point met, (objective with every prior, w): when it lies below the optimum the
+        optimiser had stopped in a local minimum, and the caller may restart from it.
+    """
+    misfit, prior = (np.asarray(v).ravel() for v in problem.objective_parts(w_opt))
+    base = float(misfit[0] + np.sum(prior) - prior[j])
+    points = [(float(w_opt[j]), 0.0, ())]
+    best = None  # (objective with every prior, w) of the lowest profile point
+    for direction in (-1.0, 1.0):
+        w_prev, lam_x, lam_g = w_opt.copy(), np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()
+        delta_theta = first_step * direction
+        value, last = float(w_opt[j]), 0.0
+        for _ in range(max_steps):
+            bound = problem.lbx[j] if direction < 0 else problem.ubx[j]
+            if (value - bound) * direction >= 0:
+                break
+            value = float(np.clip(value + delta_theta, problem.lbx[j], problem.ubx[j]))
+            lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
+            lbx[j] = ubx[j] = value
+            w0 = w_prev.copy()
+            w0[j] = value
+            s, w_new, status, _ = problem.solve(w0, lbx, ubx, lam_x, lam_g)
+            if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+                # a cold start from a forward simulation at this value before giving up on the side
+                w0 = problem.w0_builder(np.where(np.arange(problem.n_theta) == j, value, w_prev[: problem.n_theta]))
+                s, w_new, status, _ = problem.solve(w0, lbx, ubx)
+                if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+                    log.info("profile of %s: no solution at %g (%s); side ends", name, value, status)
+                    break
+            mf, pr = (np.asarray(v).ravel() for v in problem.objective_parts(w_new))
+            delta = float(mf[0] + np.sum(pr) - pr[j]) - base
+            pinned = tuple(
+                k
+                for k in range(problem.n_theta)
+                if k != j and min(w_new[k] - problem.lbx[k], problem.ubx[k] - w_new[k]) < at_bound
+            )
+            points.append((value, delta, pinned))
+            total = float(mf[0] + np.sum(pr))
+            if best is None or total < best[0]:
+                best = (total, w_new.copy())
+            if progress is not None:
+                progress(f"profile {name}: {display(value):.4g} -> delta chi2 {delta:.3g}")
+            if delta > threshold * 1.5:
+                break
+            if delta - last < 0.25 * threshold:  # flattish: widen the step
+                delta_theta = min(abs(delta_theta) * 2.0, 4.0 * step) * direction
+            w_prev, lam_x, lam_g, last = w_new, np.asarray(s["lam_x"]).ravel(), np.asarray(s["lam_g"]).ravel(), delta
+    return tuple(sorted(points)), best
+
+
+def crossing(points, threshold: float, side: int):
+    """Where the profile crosses the threshold on one side (theta scale), or None; and the parameters
+    that reached a search bound on the way out to it, which void the crossing: the rise then comes
+    from that search bound, not from the data."""
+    centre = next(i for i, (_, d, _) in enumerate(points) if d == 0.0)
+    seq = points[: centre + 1][::-1] if side < 0 else points[centre:]
+    pinned: set[int] = set()
+    for (t0, d0, _), (t1, d1, p1) in zip(seq[:-1], seq[1:], strict=True):
+        pinned.update(p1)
+        if d1 >= threshold > d0:
+            if pinned:
+                return None, tuple(sorted(pinned))
+            # interpolate sqrt(delta), linear in the parameter for a quadratic profile
+            r0, r1 = math.sqrt(max(d0, 0.0)), math.sqrt(d1)
+            return t0 + (math.sqrt(threshold) - r0) / (r1 - r0) * (t1 - t0), ()
+    return None, ()

@@ -1,0 +1,146 @@
+"""The report's content from the stages' results: the summary, the force budget, ``results.json``, the page."""
+
+from __future__ import annotations
+
+import json
+import platform
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from checkvalve import __version__
+from checkvalve.io.output import json_safe, utc_now, write_files
+
+__all__ = ["NEGLIGIBLE_FORCE_RATIO", "versions", "build_results", "write_report"]
+
+
+def versions() -> dict[str, str]:
+    """Versions of checkvalve, Python and the numerical libraries, for the provenance."""
+    import casadi
+    import scipy
+
+    return {
+        "checkvalve": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "casadi": casadi.__version__,
+        "platform": platform.platform(),
+    }
+
+
+#: a neglected force below this fraction of the largest pressure force counts as negligible
+NEGLIGIBLE_FORCE_RATIO = 0.05
+
+
+def _summary(stages: Mapping) -> dict[str, dict[str, str]]:
+    """The key numbers, formatted with their standard uncertainty, for the top of the page."""
+    out: dict[str, dict[str, str]] = {}
+    for name, st in stages.items():
+        d = st.data
+        if not st.ok or not d:
+            out[f"{name}"] = {"value": st.status + (f": {st.message}" if st.message else ""), "source": name}
+            continue
+        if st.kind == "refractive":
+            for mat in ("hydraulic_oil", "acrylic"):
+                if mat in d["materials"]:
+                    m = d["materials"][mat]
+                    out[f"refractive index, {mat}"] = {
+                        "value": f"{m['n']:.5f} ± {m['monte_carlo']['std']:.2g}",
+                        "source": name,
+                    }
+        elif st.kind == "lts":
+            for man, m in d["manifolds"].items():
+                out[f"LTS scale factor, {man}"] = {
+                    "value": f"{m['scale_factor_mm_per_v']:.5g} ± {m['monte_carlo']['std']:.2g} mm/V "
+                    f"({m['monte_carlo']['std_percent']:.2g} %)",
+                    "source": name,
+                }
+        elif st.kind == "cd":
+            for n, p in d["parameters"].items():
+                out[f"Cd correlation {n}"] = {"value": f"{p['value']:.5g} ± {p['stderr']:.2g}", "source": name}
+        elif st.kind == "contact":
+            total = (d.get("scale_factor") or {}).get("stderr_with_scale", {})
+            for n in d["parameter_order"]:
+                p = d["parameters"][n]
+                label = f"{d['valve']} {n}"
+                if p["identifiability"] == "identifiable":
+                    u = total.get(n, p["stderr"])
+                    out[label] = {"value": f"{p['value']:.5g} ± {u:.2g} {p['unit']}", "source": name}
+                else:
+                    bound = f" (bound {p['bound']:.3g} {p['unit']})" if p["bound"] else ""
+                    out[label] = {"value": f"{p['identifiability']}{bound}", "source": name}
+        elif st.kind == "pump":
+            for c, entry in d["conditions"].items():
+                p = entry["predictions"]["delivery"]
+                mc = p["monte_carlo"]
+                interval = f", 95 % [{mc['ci95'][0]:.5g}, {mc['ci95'][1]:.5g}]" if mc else ""
+                out[f"delivery, {c}"] = {"value": f"{p['nominal']:.5g} cc/rev{interval}", "source": name}
+    return out
+
+
+def _force_budget(stages: Mapping) -> dict | None:
+    """The largest |F| of each force term while the disc is between seat and stop, against the pressure
+    force over the same phase, per condition and valve: does the paper's Section 5 claim hold here?"""
+    pump = next((s for s in stages.values() if s.kind == "pump" and s.ok and s.data), None)
+    if pump is None:
+        return None
+    conditions = {}
+    for c, nominal in pump.data["nominal"].items():
+        conditions[c] = {}
+        for v, terms in nominal["force_budget_open_n"].items():
+            pressure = terms["pressure"]
+            flow = max(terms["steady_flow"], terms["transient_flow"])
+            conditions[c][v] = {
+                "pressure": pressure,
+                "stiction": terms["stiction"],
+                "steady_flow": terms["steady_flow"],
+                "transient_flow": terms["transient_flow"],
+                "stiction_ratio": terms["stiction"] / pressure,
+                "flow_ratio": flow / pressure,
+                "stiction_negligible": bool(terms["stiction"] < NEGLIGIBLE_FORCE_RATIO * pressure),
+                "flow_forces_negligible": bool(flow < NEGLIGIBLE_FORCE_RATIO * pressure),
+            }
+    return {
+        "threshold": NEGLIGIBLE_FORCE_RATIO,
+        "paper": {"steady_flow_n": 0.2, "transient_flow_n": 2.2, "pressure_n_above": 85.0},
+        "stiction_film_h_m": pump.data.get("stiction_film_h_m"),
+        "conditions": conditions,
+    }
+
+
+def build_results(stages: Mapping, recipes_dir: Path, command: str) -> dict:
+    """``results.json``: every stage's record and result, the summary, the force budget, provenance."""
+    return json_safe(
+        {
+            "title": "checkvalve calibration report",
+            "created": utc_now(),
+            "command": command,
+            "recipes": str(recipes_dir),
+            "status": "ok" if all(s.ok for s in stages.values()) else "failed",
+            "versions": versions(),
+            "summary": _summary(stages),
+            "force_budget": _force_budget(stages),
+            "stages": {n: {**s.record(), "cached": s.cached, "data": s.data} for n, s in stages.items()},
+            "figures": {n: [f"{n}/{f}" for f in s.files if f.endswith(".png")] for n, s in stages.items()},
+        }
+    )
+
+
+def write_report(stages: Mapping, recipes_dir: Path, out_root: Path, command: str) -> list[Path]:
+    """Write ``index.html`` and ``results.json`` into ``out_root`` (both or neither).
+
+    ``stages`` are :class:`checkvalve.workflow.runner.StageResult` objects by name."""
+    from checkvalve.report.html import render_page
+
+    results = build_results(stages, recipes_dir, command)
+    page = render_page(results, out_root)
+    root = out_root
+    return write_files(
+        {
+            root / "results.json": lambda p: p.write_text(json.dumps(results, indent=1)),
+            root / "index.html": lambda p: p.write_text(page, encoding="utf-8"),
+        },
+        overwrite=True,
+    )
