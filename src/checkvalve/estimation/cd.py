@@ -15,9 +15,14 @@ Pipeline
 3. Starting values without asking the user: for fixed ``B`` and ``C`` Eq. (27) is linear in
    ``Cd_inf`` and ``A`` (``Cd = Cd_inf (1 - e^{-Cs}) + A (e^{-Bs} - e^{-Cs})``, ``s = sqrt(Re)``), so a
    grid over ``B < C`` with a weighted linear solve at each node (variable projection) gives the
-   best start; :func:`fit_curve` then refines all four, in ``ln B`` and ``ln C`` so that ``B, C > 0``
-   hold without bounds (Levenberg-Marquardt), and a last fit in the natural parameters from that
-   solution gives the reported covariance.
+   best start (every node from one weighted Gram matrix of the exponentials, accumulated in chunks:
+   one pass over the data); :func:`fit_curve` then refines all four, in ``ln B`` and ``ln C`` so that
+   ``B, C > 0`` hold without bounds (Levenberg-Marquardt, with the closed-form Jacobian of Eq. 27),
+   and a last fit in the natural parameters from that solution gives the reported covariance. With
+   more than ``_EXPLORE_POINTS`` points the first weighting pass (the one with the multi-start
+   spread) runs on that many points spread evenly over the data and the later passes on all of
+   them: the first pass only has to find the basin of the optimum and weights close to the final
+   ones, which a subsample of that size does.
 4. The form is symmetric under ``(A, B, C) -> (-(Cd_inf + A), C, B)``; the result is reported with
    ``B < C``, as in Eq. (28).
 5. Does Cd depend on the opening? The pooled fit is compared with separate fits per opening by an
@@ -30,18 +35,18 @@ reported to show whether they were right.
 
 from __future__ import annotations
 
+import logging
 import math
-from dataclasses import dataclass, field
-from pathlib import Path
+import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats
 
 from checkvalve.errors import DatasetError, EstimationError
+from checkvalve.estimation.cd_bench import BENCH_COLUMNS, BenchData, BenchUncertainty, load_bench_data
 from checkvalve.estimation.least_squares import fit_curve
 from checkvalve.estimation.result import FitResult
-from checkvalve.io.output import file_sha256
-from checkvalve.io.tables import Column, read_table
 from checkvalve.parameters import ParameterSet
 from checkvalve.physics.orifice import (
     measured_discharge_coefficient,
@@ -61,87 +66,21 @@ __all__ = [
     "CD_PARAMETER_NAMES",
 ]
 
-#: the columns of a flow-bench CSV (SI units shown; any unit of that dimension is accepted)
-BENCH_COLUMNS = (
-    Column("opening", "m", positive=True),
-    Column("flow_rate", "m^3/s", positive=True),
-    Column("pressure_drop", "Pa", positive=True),
-    Column("flow_rate_sigma", "m^3/s", required=False, positive=True),
-    Column("pressure_drop_sigma", "Pa", required=False, positive=True),
-    Column("temperature", "K", required=False),
-    Column("run", required=False, identifier=True),
-)
 CD_PARAMETER_NAMES = ("Cd_inf", "A", "B", "C")
 #: parameter-set keys the fitted coefficients and validity range go to
 OVERLAY_KEYS = ("discharge.Cd_inf", "discharge.wu_A", "discharge.wu_B", "discharge.wu_C")
 _WEIGHT_PASSES = 3
 _B_GRID = np.geomspace(3e-3, 3.0, 28)
 _C_GRID = np.geomspace(3e-2, 30.0, 28)
+#: points per chunk of the Gram matrix of the start search (bounds its memory: chunk x 58 doubles)
+_GRAM_CHUNK = 65_536
+#: above this many points the first pass's multi-start spread runs on this many (module docstring, 3.)
+_EXPLORE_POINTS = 20_000
 
+#: duplicate rows named in the summary (all are in the JSON)
+_SHOWN_DUPLICATES = 5
 
-@dataclass(frozen=True)
-class BenchUncertainty:
-    """Reading-based default uncertainties (one standard deviation) of the bench transducers.
-
-    ``sigma = relative * reading + offset``: the gear flow meter 0.5 % of reading + 0.005 L/min,
-    the differential pressure 0.25 % of reading + 0.1 kPa. Used where a row has no sigma column.
-    """
-
-    flow_relative: float = 0.005
-    flow_offset: float = 0.005 / 60_000  # m^3/s (0.005 L/min)
-    dp_relative: float = 0.0025
-    dp_offset: float = 100.0  # Pa
-
-    def flow(self, Q):
-        return self.flow_relative * Q + self.flow_offset
-
-    def pressure_drop(self, dP):
-        return self.dp_relative * dP + self.dp_offset
-
-
-@dataclass(frozen=True)
-class BenchData:
-    """Flow-bench points in SI with their uncertainties."""
-
-    opening: np.ndarray
-    flow_rate: np.ndarray
-    pressure_drop: np.ndarray
-    flow_sigma: np.ndarray
-    dp_sigma: np.ndarray
-    runs: tuple[str, ...] = ()
-    temperature: np.ndarray | None = None
-    source: str = ""
-    sha256: str = ""
-    dropped: tuple[str, ...] = ()
-    lines: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-
-    def __len__(self) -> int:
-        return int(self.flow_rate.size)
-
-
-def load_bench_data(
-    path: str | Path,
-    mapping: dict[str, str] | None = None,
-    drop_invalid: bool = False,
-    uncertainty: BenchUncertainty | None = None,
-) -> BenchData:
-    """Read a flow-bench CSV (see :mod:`checkvalve.io.tables` and :data:`BENCH_COLUMNS`)."""
-    t = read_table(path, BENCH_COLUMNS, mapping, drop_invalid)
-    u = uncertainty or BenchUncertainty()
-    Q, dP = t.data["flow_rate"], t.data["pressure_drop"]
-    return BenchData(
-        opening=t.data["opening"],
-        flow_rate=Q,
-        pressure_drop=dP,
-        flow_sigma=t.data.get("flow_rate_sigma", u.flow(Q)),
-        dp_sigma=t.data.get("pressure_drop_sigma", u.pressure_drop(dP)),
-        runs=tuple(t.ids.get("run", ())),
-        temperature=t.data.get("temperature"),
-        source=str(path),
-        sha256=file_sha256(path),
-        dropped=t.dropped,
-        lines=t.lines,
-    )
+logger = logging.getLogger(__name__)
 
 
 def wu_model(Re, p):
@@ -160,6 +99,32 @@ def _to_log(p):
 
 def _from_log(q):
     return np.array([q[0], q[1], np.exp(q[2]), np.exp(q[3])])
+
+
+def _wu_jacobian(Re, p):
+    """d Eq. (27) / d(Cd_inf, A, B, C) in closed form, one row per point.
+
+    The operations are those of CasADi's derivative of :func:`wu_model` in the same order, so the
+    fit takes the same path as with the traced Jacobian (the coefficients are determined to about
+    1e-8 only: a Jacobian that differs in the last bit moves them there).
+    """
+    Cd_inf, A, B, C = p
+    s = np.sqrt(np.fmax(Re, 0.0))
+    nB, nC = -(B * s), -(C * s)
+    mC = np.expm1(nC)
+    return np.column_stack([-mC, np.expm1(nB) - mC, -(s * (np.exp(nB) * A)), s * (np.exp(nC) * (Cd_inf + A))])
+
+
+def _wu_log_jacobian(Re, q):
+    """d Eq. (27) / d(Cd_inf, A, ln B, ln C), in the operation order of CasADi's derivative of :func:`_wu_log`."""
+    Cd_inf, A, lnB, lnC = q
+    s = np.sqrt(np.fmax(Re, 0.0))
+    B, C = np.exp(lnB), np.exp(lnC)
+    nB, nC = -(B * s), -(C * s)
+    mC = np.expm1(nC)
+    return np.column_stack(
+        [-mC, np.expm1(nB) - mC, -(B * (s * (np.exp(nB) * A))), C * (s * (np.exp(nC) * (Cd_inf + A)))]
+    )
 
 
 @dataclass(frozen=True)
@@ -247,6 +212,17 @@ class CdFit:
         )
         for problem in self.data.dropped:
             lines.append(f"  dropped: {problem}")
+        if self.data.duplicates:
+            shown = self.data.duplicates[:_SHOWN_DUPLICATES]
+            label = "line" if self.data.sheet is None else "row"
+            lines.append(
+                f"  duplicate rows: {len(self.data.duplicates)} "
+                + ("left out" if self.data.duplicates_dropped else "kept in the fit")
+                + " ("
+                + ", ".join(f"{label} {a} = {label} {b}" for a, b in shown)
+                + (", ..." if len(self.data.duplicates) > len(shown) else "")
+                + ")"
+            )
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -265,7 +241,7 @@ class CdFit:
             "parameter_order": list(CD_PARAMETER_NAMES),
             "reynolds_range": [lo, hi],
             "n_points": len(self.data),
-            "openings_mm": sorted({round(float(x) * 1e3, 6) for x in self.opening}),
+            "openings_mm": sorted({round(float(x) * 1e3, 6) for x in np.unique(self.opening)}),
             "residual_std": self.fit.residual_std,
             "cd_residual_std": float(np.std(self.fit.residuals, ddof=len(CD_PARAMETER_NAMES))),
             "chi2_reduced": self.chi2_reduced,
@@ -279,7 +255,14 @@ class CdFit:
             "jacobian_method": self.fit.jacobian_method,
             "loss": self.fit.loss,
             "starts": self.fit.starts,
-            "source": {"file": self.data.source, "sha256": self.data.sha256, "dropped_rows": list(self.data.dropped)},
+            "source": {
+                "file": self.data.source,
+                "sha256": self.data.sha256,
+                "sheet": self.data.sheet,
+                "dropped_rows": list(self.data.dropped),
+            },
+            "duplicate_rows": self.data.duplicate_rows(),
+            "duplicate_rows_dropped": self.data.duplicates_dropped,
         }
 
 
@@ -289,19 +272,45 @@ def _residual_sigma(cd, re, Q, dP, sQ, sdP, p):
 
 
 def _projection_start(s, cd, w):
-    """Best (Cd_inf, A, B, C) over a grid of B < C with the linear part solved exactly (variable projection)."""
-    best = (np.inf, None)
-    for B in _B_GRID:
-        eB = np.exp(-B * s)
-        for C in _C_GRID[_C_GRID > B]:
-            eC = np.exp(-C * s)
-            M = np.column_stack([1.0 - eC, eB - eC]) * w[:, None]
-            coef, *_ = np.linalg.lstsq(M, cd * w, rcond=None)
-            r = M @ coef - cd * w
-            cost = r @ r
-            if cost < best[0]:
-                best = (cost, np.array([coef[0], coef[1], B, C]))
-    return best[1]
+    """Best (Cd_inf, A, B, C) over a grid of B < C with the linear part solved exactly (variable projection).
+
+    At a node the weighted columns are ``1 - e^{-Cs}`` and ``e^{-Bs} - e^{-Cs}``; their normal
+    equations (and the residual sum of squares) are sums over the data of products of ``1``,
+    ``e^{-ks}`` (k on either grid) and ``Cd``, all in one weighted Gram matrix ``Z^T Z``. Returns
+    None if no node has a solvable system.
+    """
+    rates = np.concatenate([_B_GRID, _C_GRID])
+    m = rates.size
+    G = np.zeros((m + 2, m + 2))
+    for lo in range(0, s.size, _GRAM_CHUNK):
+        c = slice(lo, lo + _GRAM_CHUNK)
+        Z = np.empty((s[c].size, m + 2))
+        np.exp(-np.outer(s[c], rates), out=Z[:, :m])
+        Z[:, m], Z[:, m + 1] = 1.0, cd[c]
+        Z *= w[c, None]
+        G += Z.T @ Z
+    iB, iC = (
+        a.ravel() for a in np.meshgrid(np.arange(_B_GRID.size), _B_GRID.size + np.arange(_C_GRID.size), indexing="ij")
+    )
+    ok = _C_GRID[iC - _B_GRID.size] > _B_GRID[iB]
+    iB, iC = iB[ok], iC[ok]
+    one, y = m, m + 1
+    # u = 1 - e_C, v = e_B - e_C: their products from G
+    uu = G[one, one] - 2 * G[one, iC] + G[iC, iC]
+    uv = G[one, iB] - G[one, iC] - G[iB, iC] + G[iC, iC]
+    vv = G[iB, iB] - 2 * G[iB, iC] + G[iC, iC]
+    uy = G[one, y] - G[iC, y]
+    vy = G[iB, y] - G[iC, y]
+    det = uu * vv - uv**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = (vv * uy - uv * vy) / det
+        b = (uu * vy - uv * uy) / det
+        cost = G[y, y] - a * uy - b * vy
+    cost[~(det > 1e-12 * uu * vv) | ~np.isfinite(cost)] = np.inf
+    if not np.any(np.isfinite(cost)):
+        return None
+    k = int(np.argmin(cost))
+    return np.array([a[k], b[k], rates[iB[k]], rates[iC[k]]])
 
 
 def _canonical(p: np.ndarray) -> np.ndarray:
@@ -331,15 +340,28 @@ def _fit(re, cd, sigma, p0, loss, starts, absolute_sigma, log_scale=True):
             starts=starts,
             start_box=_START_BOX,
             max_nfev=_MAX_NFEV,
+            model_jacobian=_wu_log_jacobian,
         )
         return r, _from_log(r.values)
-    r = fit_curve(wu_model, re, cd, p0, sigma=sigma, absolute_sigma=absolute_sigma, loss=loss, names=CD_PARAMETER_NAMES)
+    r = fit_curve(
+        wu_model,
+        re,
+        cd,
+        p0,
+        sigma=sigma,
+        absolute_sigma=absolute_sigma,
+        loss=loss,
+        names=CD_PARAMETER_NAMES,
+        model_jacobian=_wu_jacobian,
+    )
     return r, r.values
 
 
 def opening_groups(opening: np.ndarray) -> list[np.ndarray]:
-    keys = np.round(opening / np.max(opening), 9)
-    return [np.nonzero(keys == k)[0] for k in np.unique(keys)]
+    """Indices of the points at each opening (equal to 1e-9 of the largest), by increasing opening."""
+    _, group = np.unique(np.round(opening / np.max(opening), 9), return_inverse=True)
+    order = np.argsort(group, kind="stable")
+    return np.split(order, np.flatnonzero(np.diff(group[order])) + 1)
 
 
 def fit_discharge_coefficient(
@@ -368,18 +390,27 @@ def fit_discharge_coefficient(
     s = np.sqrt(re)
     args = (re, data.flow_rate, data.pressure_drop, data.flow_sigma, data.dp_sigma)
     sigma = _residual_sigma(cd, *args, None)
+    clock = _Progress(where, len(data))
     p0 = _projection_start(s, cd, 1.0 / sigma)
     if p0 is None or not np.all(np.isfinite(p0)):
         raise EstimationError(f"{where}: no starting values found for the Cd fit")
+    clock.done("start search")
     try:
-        for k in range(_WEIGHT_PASSES):  # the multi-start spread only on the first pass
+        # the multi-start spread only on the first pass, which on large data runs on a subsample
+        explore = np.linspace(0, re.size - 1, _EXPLORE_POINTS).round().astype(int)
+        for k in range(_WEIGHT_PASSES):
             sigma = _residual_sigma(cd, *args, p0)
-            _, p = _fit(re, cd, sigma, p0, loss, starts if k == 0 else 1, absolute_sigma)
+            use = explore if k == 0 and re.size > _EXPLORE_POINTS else slice(None)
+            _, p = _fit(re[use], cd[use], sigma[use], p0, loss, starts if k == 0 else 1, absolute_sigma)
             p0 = _canonical(p)
+            clock.done(f"weighting pass {k + 1} of {_WEIGHT_PASSES}")
         # the reported fit, in the natural parameters (for their covariance), from the canonical solution
         result, _ = _fit(re, cd, sigma, p0, loss, 1, absolute_sigma, log_scale=False)
+        clock.done("reported fit")
     except ValueError as exc:
         raise EstimationError(f"{where}: the Cd fit could not be set up: {exc}") from None
+    opening_test = _opening_test(re, cd, sigma, data.opening, result, loss, absolute_sigma)
+    clock.done("opening test")
     return CdFit(
         fit=result,
         reynolds=re,
@@ -387,9 +418,25 @@ def fit_discharge_coefficient(
         cd_sigma=sigma,
         opening=data.opening,
         fluid={"rho": rho, "mu": mu, "d_port": d_port},
-        opening_test=_opening_test(re, cd, sigma, data.opening, result, loss, absolute_sigma),
+        opening_test=opening_test,
         data=data,
     )
+
+
+class _Progress:
+    """Logs the stages of a long fit (info; only for data large enough to take seconds)."""
+
+    #: points above which the stages are logged
+    LOGGED_POINTS = 100_000
+
+    def __init__(self, where: str, n: int):
+        self.where, self.n, self.t0 = where, n, time.perf_counter()
+
+    def done(self, stage: str) -> None:
+        if self.n > self.LOGGED_POINTS:
+            logger.info(
+                "%s: Cd fit, %d points: %s done at %.1f s", self.where, self.n, stage, time.perf_counter() - self.t0
+            )
 
 
 def _opening_test(re, cd, sigma, opening, pooled: FitResult, loss, absolute_sigma) -> dict:

@@ -8,8 +8,9 @@ reflective solver (``trf``), always with the exact Jacobian of :mod:`checkvalve.
 parameter scaling from the Jacobian and tolerances at machine precision. A second run without the
 Jacobian scaling starts from the same point and the lower cost is kept: the two take different
 paths, and one escapes where the other stalls. Each run ends with a
-Gauss-Newton polish (QR least-squares steps with the exact Jacobian, kept only while they lower the
-cost), which takes the estimates to the precision the data allow. With ``starts > 1`` the fit is
+Gauss-Newton polish (least-squares steps with the exact Jacobian, kept while they shrink and the cost
+does not rise beyond its rounding), which takes the estimates to the fixed point of the iteration:
+the same to about 1e-13 whichever path led there. With ``starts > 1`` the fit is
 repeated from a spread of starting points and the lowest cost wins.
 
 The covariance is ``s^2 (J^T J)^-1`` of the weighted Jacobian at the solution, computed by SVD;
@@ -26,13 +27,15 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from checkvalve.derivatives import build_evaluator
+from checkvalve.derivatives import ModelEvaluator, _agrees, _central, build_evaluator
 from checkvalve.estimation.result import FitResult
 
 __all__ = ["fit_curve", "LOSSES", "spread_starts"]
 
 LOSSES = ("linear", "soft_l1", "huber")
 _POLISH_STEPS = 20
+#: relative rise of the cost within its rounding error, accepted in the polish while the steps shrink
+_COST_ROUNDING = 1e-13
 _TOL = {"lm": 1e-15, "trf": 1e-12}
 
 
@@ -97,9 +100,16 @@ def spread_starts(p0: np.ndarray, lo: np.ndarray, hi: np.ndarray, count: int, rn
 
 
 def _polish(residual, jacobian, p, lo, hi):
-    """Gauss-Newton steps while they lower the cost (exact Jacobian, QR least squares)."""
+    """Gauss-Newton steps (exact Jacobian, least squares) to the fixed point of the iteration.
+
+    A step is kept while the steps shrink and the cost does not rise beyond its rounding
+    (``_COST_ROUNDING`` relative): near the optimum the cost changes by less than its rounding error,
+    so requiring it to fall would stop short by the square root of that error (about 1e-8 relative in
+    a poorly conditioned direction), while the step itself is resolved to the rounding of the residuals.
+    """
     r = residual(p)
     cost = r @ r
+    previous = np.inf
     for _ in range(_POLISH_STEPS):
         J = jacobian(p)
         if not (np.isfinite(cost) and np.all(np.isfinite(J))):
@@ -108,13 +118,14 @@ def _polish(residual, jacobian, p, lo, hi):
             step = np.linalg.lstsq(J, -r, rcond=None)[0]
         except np.linalg.LinAlgError:
             break
+        size = float(np.max(np.abs(step) / (np.abs(p) + np.finfo(float).tiny)))
         trial = np.clip(p + step, lo, hi)
         r_t = residual(trial)
         c_t = r_t @ r_t
-        if not np.isfinite(c_t) or c_t >= cost:
+        if not np.isfinite(c_t) or c_t > cost * (1 + _COST_ROUNDING) or size >= previous:
             break
-        p, r, cost = trial, r_t, c_t
-        if np.all(np.abs(step) <= 4 * np.finfo(float).eps * (np.abs(p) + np.finfo(float).tiny)):
+        p, r, cost, previous = trial, r_t, c_t, size
+        if size <= 4 * np.finfo(float).eps:
             break
     return p
 
@@ -131,6 +142,24 @@ def _covariance(J: np.ndarray, scale2: float) -> np.ndarray:
         cov[touched, :] = np.inf
         cov[:, touched] = np.inf
     return cov
+
+
+def _closed_form(model: Callable, model_jacobian: Callable, x, p0: np.ndarray, n: int) -> ModelEvaluator:
+    """The caller's Jacobian ``model_jacobian(x, p)``, accepted if it agrees with central differences at ``p0``."""
+
+    def value(p):
+        return np.asarray(model(x, p), dtype=float).ravel()
+
+    def jacobian(p):
+        return np.asarray(model_jacobian(x, p), dtype=float)
+
+    y0 = value(p0)
+    if y0.size != n or not np.all(np.isfinite(y0)):
+        raise ValueError(f"the model is not {n} finite values at p0")
+    J0 = jacobian(p0)
+    if J0.shape != (n, p0.size) or not _agrees(J0, _central(value, p0)):
+        raise ValueError("model_jacobian does not agree with central differences at p0")
+    return ModelEvaluator(value, jacobian, "analytic")
 
 
 def fit_curve(
@@ -150,6 +179,7 @@ def fit_curve(
     seed: int | None = 0,
     jacobian: str | None = None,
     max_nfev: int | None = None,
+    model_jacobian: Callable | None = None,
 ) -> FitResult:
     """Fit ``model(x, p)`` to ``y`` by weighted nonlinear least squares.
 
@@ -174,6 +204,9 @@ def fit_curve(
     seed : seed of the spread (the same seed gives the same result).
     jacobian : force ``"casadi"``, ``"complex_step"`` or ``"finite_difference"``.
     max_nfev : evaluation limit per run (default ``300 * (len(p0) + 1)``).
+    model_jacobian : ``model_jacobian(x, p) -> array (len(y), len(p))``, the model's Jacobian in closed
+        form (vectorised): used instead of tracing (``jacobian_method = "analytic"``) once it agrees with
+        central differences at ``p0``. For large data, where evaluating a traced graph is slow.
 
     Returns
     -------
@@ -189,7 +222,10 @@ def fit_curve(
         raise ValueError(f"loss must be one of {', '.join(LOSSES)}, not {loss!r}")
     if starts < 1:
         raise ValueError(f"starts must be at least 1, not {starts}")
-    ev = build_evaluator(model, x, p0, y.size, jacobian)
+    if model_jacobian is None:
+        ev = build_evaluator(model, x, p0, y.size, jacobian)
+    else:
+        ev = _closed_form(model, model_jacobian, x, p0, y.size)
 
     def residual(p):
         return (ev.value(p) - y) / s

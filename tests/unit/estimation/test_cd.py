@@ -1,8 +1,23 @@
+import logging
+
 import numpy as np
 import pytest
 
+import checkvalve.estimation.cd as cd_module
 from checkvalve.errors import DatasetError
-from checkvalve.estimation.cd import BenchData, BenchUncertainty, fit_discharge_coefficient, load_bench_data
+from checkvalve.estimation.cd import (
+    BenchData,
+    BenchUncertainty,
+    _projection_start,
+    _to_log,
+    _wu_jacobian,
+    _wu_log,
+    _wu_log_jacobian,
+    fit_discharge_coefficient,
+    load_bench_data,
+    opening_groups,
+    wu_model,
+)
 from checkvalve.physics.orifice import reynolds_coefficient, wu_discharge_coefficient, wu_reynolds_elasticity
 from checkvalve.physics.valve import curtain_area
 
@@ -27,6 +42,13 @@ def bench(pset, coef=EQ28, openings=(0.25e-3, 0.5e-3, 0.8e-3, 1.2e-3), n=14, sca
     x, Q, dP = map(np.array, (x, Q, dP))
     u = BenchUncertainty()
     return BenchData(x, Q, dP, u.flow(Q), u.pressure_drop(dP))
+
+
+def with_flow_noise(clean: BenchData, relative: float, seed: int) -> BenchData:
+    """``clean`` with normal noise of ``relative`` on the flow readings."""
+    rng = np.random.default_rng(seed)
+    Q = clean.flow_rate * (1 + relative * rng.normal(size=clean.flow_rate.size))
+    return BenchData(clean.opening, Q, clean.pressure_drop, clean.flow_sigma, clean.dp_sigma)
 
 
 def test_noise_free_data_recover_the_coefficients(pset):
@@ -64,15 +86,9 @@ def test_other_units_give_the_same_fit(tmp_path, pset):
 
 
 def test_an_opening_dependence_is_detected(pset):
-    rng = np.random.default_rng(4)
-    clean = bench(pset, scale=lambda x: 1 + 60.0 * (x - 0.7e-3))  # Cd 3 % lower at 0.25 mm, 3 % higher at 1.2 mm
-    noisy = BenchData(
-        clean.opening,
-        clean.flow_rate * (1 + 0.002 * rng.normal(size=clean.flow_rate.size)),
-        clean.pressure_drop,
-        clean.flow_sigma,
-        clean.dp_sigma,
-    )
+    noisy = with_flow_noise(
+        bench(pset, scale=lambda x: 1 + 60.0 * (x - 0.7e-3)), 0.002, seed=4
+    )  # Cd 3 % lower at 0.25 mm, 3 % higher at 1.2 mm
     assert fit_discharge_coefficient(noisy, pset).opening_test["p_value"] < 1e-3
 
 
@@ -101,3 +117,108 @@ def test_data_that_cannot_determine_four_coefficients(pset):
     flat = BenchData(one.opening, np.full(8, one.flow_rate[3]), one.pressure_drop, one.flow_sigma, one.dp_sigma)
     with pytest.raises(DatasetError, match="all points are at one Reynolds number"):
         fit_discharge_coefficient(flat, pset)
+
+
+def test_duplicated_rows_are_reported_and_kept_unless_dropped(tmp_path, pset, caplog):
+    lines = SHIPPED.read_text().splitlines()
+    header_at = next(i for i, line in enumerate(lines) if line.startswith("run,"))
+    first, second = lines[header_at + 1], lines[header_at + 7]  # file lines header_at + 2 and header_at + 8
+    text = "\n".join([*lines, first.replace("x0.25-01", "again-1"), second]) + "\n"
+    p = tmp_path / "twice.csv"
+    p.write_text(text)
+    n = len(lines)
+    with caplog.at_level(logging.WARNING, logger="checkvalve.estimation.cd"):
+        data = load_bench_data(p)
+    assert data.duplicates == ((n + 1, header_at + 2), (n + 2, header_at + 8)) and len(data) == 58
+    assert (
+        "2 row(s) repeat an earlier row" in caplog.text and f"line {n + 1} repeats line {header_at + 2}" in caplog.text
+    )
+    fit = fit_discharge_coefficient(data, pset)
+    d = fit.to_dict()
+    assert d["duplicate_rows"] == [{"line": n + 1, "same_as": header_at + 2}, {"line": n + 2, "same_as": header_at + 8}]
+    assert d["duplicate_rows_dropped"] is False and d["n_points"] == 58
+    assert f"duplicate rows: 2 kept in the fit (line {n + 1} = line {header_at + 2}" in fit.summary()
+    dropped = load_bench_data(p, drop_duplicates=True)
+    assert len(dropped) == 56 and dropped.duplicates_dropped and len(dropped.runs) == 56
+    assert "again-1" not in dropped.runs and list(dropped.lines) == list(load_bench_data(SHIPPED).lines)
+    same = fit_discharge_coefficient(dropped, pset)
+    np.testing.assert_allclose(
+        same.coefficients, fit_discharge_coefficient(load_bench_data(SHIPPED), pset).coefficients
+    )
+    assert "duplicate_rows" in fit_discharge_coefficient(load_bench_data(SHIPPED), pset).to_dict()
+
+
+@pytest.mark.parametrize("suffix", [".xlsx", ".ods"])
+def test_a_workbook_bench_gives_the_csv_fit(tmp_path, pset, suffix):
+    import pandas as pd
+
+    frame = pd.read_csv(SHIPPED, comment="#")
+    frame.columns = ["Lauf", "Öffnung (mm)", "Durchfluss (L/min)", "Druckabfall (kPa)", "Temperatur (degC)"]
+    p = tmp_path / f"bench{suffix}"
+    with pd.ExcelWriter(p, engine={".xlsx": "openpyxl", ".ods": "odf"}[suffix]) as w:
+        pd.DataFrame({"Notiz": ["Prüfstand 2"]}).to_excel(w, sheet_name="Info", index=False)
+        frame.to_excel(w, sheet_name="Messung", index=False)
+    mapping = {
+        "run": "Lauf",
+        "opening": "Öffnung",
+        "flow_rate": "Durchfluss",
+        "pressure_drop": "Druckabfall",
+        "temperature": "Temperatur",
+    }
+    data = load_bench_data(p, mapping, sheet="Messung")
+    assert data.sheet == "Messung" and list(data.lines[:2]) == [2, 3] and data.runs[0] == "x0.25-01"
+    ours = fit_discharge_coefficient(data, pset)
+    csv = fit_discharge_coefficient(load_bench_data(SHIPPED), pset)
+    np.testing.assert_allclose(ours.coefficients, csv.coefficients, rtol=1e-12)
+    assert ours.to_dict()["source"]["sheet"] == "Messung"
+    assert load_bench_data(p, mapping).sheet == "Messung"  # "Info" has no bench columns
+
+
+def test_the_closed_form_jacobians_match_the_complex_step_derivative():
+    re = np.geomspace(0.5, 100, 50)
+    for model, jac, p in ((wu_model, _wu_jacobian, EQ28), (_wu_log, _wu_log_jacobian, _to_log(EQ28))):
+        exact = np.column_stack([model(re, p + 1e-30j * np.eye(4)[k]).imag / 1e-30 for k in range(4)])
+        np.testing.assert_allclose(jac(re, p), exact, rtol=1e-13, atol=1e-300)
+
+
+def test_the_gram_matrix_start_is_the_grid_search(pset):
+    """Every node from one Gram matrix: the same node and linear coefficients as a solve per node."""
+    fit = fit_discharge_coefficient(load_bench_data(SHIPPED), pset)
+    s, w = np.sqrt(fit.reynolds), 1.0 / fit.cd_sigma
+    best = (np.inf, None)
+    for B in cd_module._B_GRID:
+        for C in cd_module._C_GRID[cd_module._C_GRID > B]:
+            M = np.column_stack([1.0 - np.exp(-C * s), np.exp(-B * s) - np.exp(-C * s)]) * w[:, None]
+            coef, *_ = np.linalg.lstsq(M, fit.cd * w, rcond=None)
+            cost = np.sum((M @ coef - fit.cd * w) ** 2)
+            if cost < best[0]:
+                best = (cost, np.array([coef[0], coef[1], B, C]))
+    np.testing.assert_allclose(_projection_start(s, fit.cd, w), best[1], rtol=1e-9)
+
+
+def test_large_data_explore_on_a_subsample_and_reach_the_same_fit(pset, monkeypatch):
+    noisy = with_flow_noise(bench(pset, n=60), 0.003, seed=3)
+    full = fit_discharge_coefficient(noisy, pset)
+    calls = []
+    original = cd_module._fit
+    monkeypatch.setattr(cd_module, "_fit", lambda re, *a, **k: calls.append(re.size) or original(re, *a, **k))
+    monkeypatch.setattr(cd_module, "_EXPLORE_POINTS", 50)
+    sub = fit_discharge_coefficient(noisy, pset)
+    assert calls[0] == 50 and calls[1] == len(noisy)  # the first pass on 50 points, the next on all 240
+    assert sub.fit.success
+    np.testing.assert_allclose(sub.coefficients, full.coefficients, rtol=1e-6)
+
+
+def test_opening_groups_by_increasing_opening():
+    groups = opening_groups(np.array([1e-3, 5e-4, 1e-3, 5e-4 * (1 + 1e-12), 2e-3]))
+    assert [g.tolist() for g in groups] == [[1, 3], [0, 2], [4]]
+
+
+def test_progress_is_logged_for_large_data_only(pset, caplog, monkeypatch):
+    with caplog.at_level(logging.INFO, logger="checkvalve.estimation.cd"):
+        fit_discharge_coefficient(bench(pset), pset)
+        assert "Cd fit" not in caplog.text
+        monkeypatch.setattr(cd_module._Progress, "LOGGED_POINTS", 10)
+        fit_discharge_coefficient(bench(pset), pset)
+    stages = [r.getMessage() for r in caplog.records if "Cd fit" in r.getMessage()]
+    assert len(stages) == 6 and "start search done" in stages[0] and "opening test done" in stages[-1]
