@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import difflib
 import tomllib
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from checkvalve.errors import CheckvalveError, DatasetError
 
-__all__ = ["read_toml"]
+__all__ = ["read_toml", "did_you_mean"]
 
 
 def read_toml(path: str | Path, error: type[CheckvalveError] = DatasetError, what: str = "file") -> dict[str, Any]:
@@ -21,3 +23,17 @@ def read_toml(path: str | Path, error: type[CheckvalveError] = DatasetError, wha
         raise error(f"{path}: no such {what}") from None
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML ({exc})") from None
+
+
+def did_you_mean(key: str, valid: Iterable[str], *, show_valid: bool = False, limit: int = 30) -> str:
+    """A hint for an unknown ``key``, to append to an error message.
+
+    ``"; did you mean 'x'?"`` when one of ``valid`` is close to ``key``, else ``"; valid: a, b, c"``;
+    with ``show_valid`` both (``"; did you mean 'x'? valid: a, b, c"``). At most ``limit`` names are listed.
+    """
+    names = list(valid)
+    listing = ", ".join(names[:limit]) + (f", ... ({len(names)} in all)" if len(names) > limit else "")
+    close = difflib.get_close_matches(key, names, n=1)
+    if not close:
+        return f"; valid: {listing}" if names else "; there are none"
+    return f"; did you mean {close[0]!r}?" + (f" valid: {listing}" if show_valid else "")

@@ -395,16 +395,17 @@ def positions_from_voltages(dV: np.ndarray, manifold: LtsManifold) -> tuple[np.n
     dV = np.asarray(dV, dtype=float)
     v = manifold.nominal()
     names = ("C1", "C2", "L_s", "n_a", "n_p", "n_o", "t_a", "t_p", "C_app")
-    x = optics.actual_displacement(dV, *(v[n] for n in names))
-    var = np.zeros_like(x)
-    h = 1e-30
-    for inp in manifold.inputs:
-        u = inp.standard_uncertainty
-        if u == 0.0:
-            continue
-        args = [complex(v[n]) + (1j * h if n == inp.name else 0.0) for n in names]
-        dx = np.imag(optics.actual_displacement(dV.astype(complex), *args)) / h
-        var += (dx * u) ** 2
+    with np.errstate(invalid="ignore", divide="ignore"):  # an invalid sample (NaN) stays NaN, silently
+        x = optics.actual_displacement(dV, *(v[n] for n in names))
+        var = np.zeros_like(x)
+        h = 1e-30
+        for inp in manifold.inputs:
+            u = inp.standard_uncertainty
+            if u == 0.0:
+                continue
+            args = [complex(v[n]) + (1j * h if n == inp.name else 0.0) for n in names]
+            dx = np.imag(optics.actual_displacement(dV.astype(complex), *args)) / h
+            var += (dx * u) ** 2
     return x, np.sqrt(var)
 
 

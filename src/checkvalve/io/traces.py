@@ -23,6 +23,10 @@ inlet_position_sigma   m        optional: standard uncertainty of inlet_position
 delivery_position_sigma m       optional: standard uncertainty of delivery_position
 =====================  =======  ==========================================================
 
+Invalid samples: in a measured file (``source = "measured"``), NaN marks a sample the instrument did
+not deliver (a dropout, a saturated reading, a DAQ gap; ``calibrate import`` writes them); ``time`` is
+always finite, and a simulated file has no NaN. Infinite values are never valid.
+
 Root attributes: ``pump_speed_rpm`` (float), ``source`` (``"simulated"`` or ``"measured"``) and, in
 simulated files only, ``parameters`` (the parameter set as TOML text). Other root attributes (e.g.
 ``condition``, ``generator``) are kept as they are. Readers must not require ``parameters``.
@@ -121,7 +125,8 @@ def read_traces(path: str | Path) -> Traces:
     """Read and check a trace file; every problem is a one-line :class:`DatasetError` naming the file.
 
     Checks: the file opens as HDF5; required datasets present; each dataset 1-D, of the common
-    length, with a ``units`` attribute of the right dimension; values finite; time strictly
+    length, with a ``units`` attribute of the right dimension; values finite (NaN allowed as an
+    invalid sample in a measured file, except in time); time strictly
     increasing; at least 10 samples; ``source`` and ``pump_speed_rpm`` valid.
     """
     import h5py
@@ -190,9 +195,11 @@ def _validate(channels: dict[str, np.ndarray], traces: Traces, where: str) -> No
             raise DatasetError(f"{where}: dataset {name!r} must be 1-D, it has shape {data.shape}")
         if data.size != n:
             raise DatasetError(f"{where}: dataset {name!r} has {data.size} samples, 'time' has {n}")
-        bad = np.nonzero(~np.isfinite(data))[0]
+        invalid_allowed = traces.source == "measured" and name != "time"
+        bad = np.nonzero(np.isinf(data) if invalid_allowed else ~np.isfinite(data))[0]
         if bad.size:
-            raise DatasetError(f"{where}: dataset {name!r} has a non-finite value at sample {int(bad[0])}")
+            hint = " (NaN marks an invalid sample, infinity never does)" if invalid_allowed else ""
+            raise DatasetError(f"{where}: dataset {name!r} has a non-finite value at sample {int(bad[0])}{hint}")
     if n < MIN_SAMPLES:
         raise DatasetError(f"{where}: {n} samples, at least {MIN_SAMPLES} are needed")
     steps = np.diff(channels["time"])

@@ -42,7 +42,15 @@ def _summary(stages: Mapping) -> dict[str, dict[str, str]]:
         if not st.ok or not d:
             out[f"{name}"] = {"value": st.status + (f": {st.message}" if st.message else ""), "source": name}
             continue
-        if st.kind == "refractive":
+        if st.kind == "import":
+            invalid = sum(c["nonfinite"] + c["saturated"] + c["outside"] for c in d["channels"].values())
+            how = "estimated" if d["pump_speed_estimated"] else "from the map"
+            out[f"rig recording, {name}"] = {
+                "value": f"{d['samples']} samples at {d['sample_rate_hz']:.5g} Hz, {d['pump_speed_rpm']:.5g} rpm "
+                f"({how}); {invalid} invalid channel samples (NaN)",
+                "source": name,
+            }
+        elif st.kind == "refractive":
             for mat in ("hydraulic_oil", "acrylic"):
                 if mat in d["materials"]:
                     m = d["materials"][mat]

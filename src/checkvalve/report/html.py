@@ -180,6 +180,10 @@ def _contact(results: dict, root: Path) -> str:
         exps = "; ".join(
             f"{esc(Path(e['source']).name)}: {num(e['speed_rpm'], 5)} rpm, {e['revolutions']} rev., noise "
             f"{num(e['position_sigma_um'], 3)} µm / {num(e['pressure_sigma_kpa'], 3)} kPa"
+            + "".join(
+                f", {r['count']} {esc(r['reason'])} sample(s) of {esc(r['channel'])} left out"
+                for r in e.get("rejected_samples", [])
+            )
             for e in d["experiments"]
         )
         pairs = ", ".join(f"{esc(a)}–{esc(b)} ({r:+.3f})" for a, b, r in d["correlated_pairs"]) or "none"

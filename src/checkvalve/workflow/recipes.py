@@ -3,7 +3,7 @@
 A recipe is ``calibration/<name>.toml``; its name is the file stem, and other recipes refer to its
 result by that name. Layout::
 
-    [recipe]   kind = "refractive" | "lts" | "cd" | "contact" | "pump", description = "..."
+    [recipe]   kind = "import" | "refractive" | "lts" | "cd" | "contact" | "pump", description = "..."
     [inputs]   files (paths relative to the recipe's folder) and earlier results (recipe names)
     [fit]      free parameters, bounds, fit options        (cd, contact)
     [options]  method options (seed, Monte Carlo trials, profiles, ...)
@@ -46,6 +46,10 @@ _FILE, _FILES, _RESULT, _RESULTS = "file", "files", "result", "results"
 
 #: per kind: section.key -> (what it is, required, the kinds an earlier result must have)
 KINDS: dict[str, dict[str, tuple[str, bool, tuple[str, ...]]]] = {
+    "import": {
+        "inputs.data": (_FILE, True, ()),
+        "inputs.map": (_FILE, True, ()),
+    },
     "refractive": {
         "inputs.data": (_FILE, True, ()),
         "options.trials": ("int", False, ()),
@@ -61,14 +65,17 @@ KINDS: dict[str, dict[str, tuple[str, bool, tuple[str, ...]]]] = {
         "inputs.data": (_FILE, True, ()),
         "inputs.params": (_FILES, False, ()),
         "inputs.columns": ("str", False, ()),
+        "inputs.sheet": ("str", False, ()),
         "fit.free": ("list", False, ()),
         "fit.loss": ("str", False, ()),
         "fit.starts": ("int", False, ()),
         "fit.absolute_sigma": ("bool", False, ()),
         "fit.drop_invalid": ("bool", False, ()),
+        "fit.drop_duplicates": ("bool", False, ()),
     },
     "contact": {
-        "inputs.traces": (_FILES, True, ()),
+        "inputs.traces": (_FILES, False, ()),
+        "inputs.traces_from": (_RESULTS, False, ("import",)),
         "inputs.lts_from": (_RESULT, False, ("lts",)),
         "inputs.params": (_FILES, False, ()),
         "fit.valve": ("str", True, ()),
@@ -78,6 +85,8 @@ KINDS: dict[str, dict[str, tuple[str, bool, tuple[str, ...]]]] = {
         "options.phases": ("str", False, ()),
         "options.phase_average": ("bool", False, ()),
         "options.max_iter": ("int", False, ()),
+        "options.mask_invalid": ("bool", False, ()),
+        "options.keep_outliers": ("bool", False, ()),
     },
     "pump": {
         "inputs.calibrations": (_RESULTS, True, ("cd", "contact")),
@@ -237,6 +246,8 @@ def _check_values(recipe: Recipe) -> None:
         from checkvalve.estimation.contact import DEFAULT_FREE, FREE_PARAMETERS, PHASES
 
         _choice(recipe, "fit.valve", get("fit.valve"), ("inlet", "delivery"))
+        if not recipe.files.get("inputs.traces") and not recipe.needs.get("inputs.traces_from"):
+            raise recipe.error("inputs.traces", "missing: give trace files, or import recipes as inputs.traces_from")
         free = get("fit.free", list(DEFAULT_FREE))
         if not free:
             raise recipe.error("fit.free", "the list is empty")

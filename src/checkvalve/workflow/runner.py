@@ -27,6 +27,7 @@ from checkvalve import __version__
 from checkvalve.errors import CheckvalveError, OutputExistsError, ParameterError
 from checkvalve.io.output import utc_now
 from checkvalve.workflow.recipes import Recipe, contact_bounds, content_hash, dependency_order
+from checkvalve.workflow.stages import IMPORTED_TRACE
 
 __all__ = ["StageResult", "RunContext", "RESULT_FILE", "run_recipes", "require_targets", "print_progress"]
 
@@ -35,6 +36,7 @@ log = logging.getLogger(__name__)
 _RECORD = "stage.json"
 #: the main result file of each kind, inside the recipe's folder
 RESULT_FILE = {
+    "import": "import.json",
     "refractive": "refractive.json",
     "lts": "lts.json",
     "cd": "cd_fit.json",
@@ -141,6 +143,12 @@ def _clear(out: Path) -> None:
 # ----------------------------------------------------------------------------------------------
 
 
+def _run_import(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
+    from checkvalve.workflow.stages import import_rig
+
+    return import_rig(r.file("inputs.data"), r.file("inputs.map"), out).files, True, ""
+
+
 def _run_refractive(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
     from checkvalve.workflow.stages import calibrate_refractive
 
@@ -171,6 +179,8 @@ def _run_cd(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunCon
         starts=r.get("fit.starts", 8),
         drop_invalid=r.get("fit.drop_invalid", False),
         absolute_sigma=r.get("fit.absolute_sigma", False),
+        sheet=r.get("inputs.sheet"),
+        drop_duplicates=r.get("fit.drop_duplicates", False),
         force=True,
     )
     fit = run.result.fit
@@ -186,10 +196,13 @@ def _run_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: R
         phases=r.get("options.phases", "firm"),
         phase_average=r.get("options.phase_average", False),
         max_iter=r.get("options.max_iter", 500),
+        mask_invalid=r.get("options.mask_invalid", False),
+        reject_outliers=not r.get("options.keep_outliers", False),
         bounds=contact_bounds(r),
     )
+    imported = [inputs[n].out_dir / IMPORTED_TRACE for n in r.needs.get("inputs.traces_from", ())]
     run = calibrate_contact(
-        r.files["inputs.traces"],
+        [*r.files.get("inputs.traces", ()), *imported],
         r.get("fit.valve"),
         free=r.get("fit.free"),
         overlays=r.files.get("inputs.params", ()),
@@ -221,6 +234,7 @@ def _run_pump(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunC
 
 
 _RUNNERS = {
+    "import": _run_import,
     "refractive": _run_refractive,
     "lts": _run_lts,
     "cd": _run_cd,

@@ -29,7 +29,12 @@ __all__ = [
     "calibrate_lts_geometry",
     "calibrate_contact",
     "predict_pump",
+    "import_rig",
+    "IMPORTED_TRACE",
 ]
+
+#: the trace file an import stage writes into its folder
+IMPORTED_TRACE = "trace.h5"
 
 
 #: the files a Cd calibration writes into its output folder
@@ -45,6 +50,25 @@ class CalibrationRun:
     files: tuple[Path, ...]
 
 
+def import_rig(recording: str | Path, map_path: str | Path, out_dir: str | Path) -> CalibrationRun:
+    """A rig recording through its channel map into ``out_dir``: the trace file (:data:`IMPORTED_TRACE`)
+    and ``import.json`` (what became of each channel), both replaced (the import stage of a recipe)."""
+    from checkvalve.io.rig import import_recording
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = import_recording(recording, map_path, out / IMPORTED_TRACE, overwrite=True)
+    payload = summary.to_dict()
+    payload["provenance"] = {
+        "checkvalve": __version__,
+        "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "recording": {"path": str(recording), "sha256": file_sha256(recording)},
+        "map": {"path": str(map_path), "sha256": file_sha256(map_path)},
+    }
+    files = write_files({out / "import.json": lambda p: p.write_text(json.dumps(json_safe(payload), indent=2))}, True)
+    return CalibrationRun(result=summary, out_dir=out, files=(out / IMPORTED_TRACE, *files))
+
+
 def calibrate_cd(
     csv_path: str | Path,
     out_dir: str | Path | None = None,
@@ -55,9 +79,12 @@ def calibrate_cd(
     starts: int = 8,
     drop_invalid: bool = False,
     absolute_sigma: bool = False,
+    sheet: str | None = None,
+    drop_duplicates: bool = False,
     force: bool = False,
 ) -> CalibrationRun:
-    """Fit the discharge-coefficient correlation to a flow-bench CSV and write the result files.
+    """Fit the discharge-coefficient correlation to a flow-bench table (CSV, .xlsx, .ods) and write the
+    result files; ``sheet`` picks a workbook's sheet, ``drop_duplicates`` fits a repeated row once.
 
     ``out_dir`` defaults to ``reports/cd/<file stem>/``. Written (all or none): ``cd_fit.json``,
     ``cd_overlay.toml`` (only for a converged fit; loadable by ``calibrate simulate --params``),
@@ -68,7 +95,9 @@ def calibrate_cd(
     csv_path = Path(csv_path)
     out = Path(out_dir) if out_dir is not None else Path("reports") / "cd" / csv_path.stem
     pset = load_parameters(overlays=overlays, sets=sets)
-    data = load_bench_data(csv_path, parse_column_mapping(columns), drop_invalid)
+    data = load_bench_data(
+        csv_path, parse_column_mapping(columns), drop_invalid, sheet=sheet, drop_duplicates=drop_duplicates
+    )
     result = fit_discharge_coefficient(data, pset, loss=loss, starts=starts, absolute_sigma=absolute_sigma)
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     payload = result.to_dict()

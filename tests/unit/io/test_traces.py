@@ -78,6 +78,14 @@ def test_measured_file_in_other_units_without_parameters(tmp_path):
     assert tr.channels["delivery_position"][0] == pytest.approx(3e-4)
 
 
+def test_a_measured_file_marks_invalid_samples_with_nan(tmp_path):
+    ch = measured_channels()
+    ch["cylinder_pressure"][[3, 4]] = np.nan
+    write_raw(tmp_path / "m.h5", ch, base_units(), source="measured", pump_speed_rpm=600.0)
+    p = read_traces(tmp_path / "m.h5").channels["cylinder_pressure"]
+    assert np.flatnonzero(np.isnan(p)).tolist() == [3, 4] and np.isfinite(np.delete(p, [3, 4])).all()
+
+
 @pytest.mark.parametrize(
     ("mutate", "message"),
     [
@@ -87,8 +95,13 @@ def test_measured_file_in_other_units_without_parameters(tmp_path):
         (lambda ch, u, a: u.update(time="blorp"), "unknown unit 'blorp'"),
         (lambda ch, u, a: ch["time"].__setitem__(5, ch["time"][4]), "'time' is not strictly increasing at sample 5"),
         (
-            lambda ch, u, a: ch["cylinder_pressure"].__setitem__(3, np.nan),
-            "'cylinder_pressure' has a non-finite value at sample 3",
+            lambda ch, u, a: ch["cylinder_pressure"].__setitem__(3, np.inf),
+            "'cylinder_pressure' has a non-finite value at sample 3 \\(NaN marks an invalid sample",
+        ),
+        (lambda ch, u, a: ch["time"].__setitem__(4, np.nan), "dataset 'time' has a non-finite value at sample 4$"),
+        (
+            lambda ch, u, a: (ch["cylinder_pressure"].__setitem__(3, np.nan), a.update(source="simulated")),
+            "'cylinder_pressure' has a non-finite value at sample 3$",
         ),
         (lambda ch, u, a: ch.update(inlet_lts_voltage=np.zeros(7)), "'inlet_lts_voltage' has 7 samples, 'time' has 20"),
         (

@@ -66,10 +66,11 @@ in a local minimum (seen on the inlet valve, whose damping barely enters the dat
 restarted from that point and the profiles are recomputed (at most twice).
 """
 
-from checkvalve.estimation.contact.experiment import Experiment, Window, noise_std, prepare_experiment
+from checkvalve.estimation.contact.experiment import Experiment, Rejected, Window, prepare_experiment
 from checkvalve.estimation.contact.fit import fit_contact
 from checkvalve.estimation.contact.result import ContactFit, ParameterEstimate
 from checkvalve.estimation.contact.settings import DEFAULT_FREE, FREE_PARAMETERS, PHASES, ContactSettings
+from checkvalve.estimation.screening import noise_std
 
 __all__ = [
     "FREE_PARAMETERS",
@@ -78,6 +79,7 @@ __all__ = [
     "ContactSettings",
     "Window",
     "Experiment",
+    "Rejected",
     "ParameterEstimate",
     "ContactFit",
     "prepare_experiment",

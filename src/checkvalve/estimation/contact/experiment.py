@@ -14,16 +14,45 @@ import numpy as np
 from checkvalve.errors import DatasetError, ParameterError
 from checkvalve.estimation.contact.settings import PHASES, ContactSettings
 from checkvalve.estimation.crank import CrankFit, fit_crank
-from checkvalve.io.traces import Traces
+from checkvalve.estimation.screening import isolated_spikes, noise_std
+from checkvalve.io.traces import REQUIRED_CHANNELS, VALVE_CHANNELS, Traces
 from checkvalve.parameters import ParameterSet
 from checkvalve.physics.kinematics import circle_area
 from checkvalve.physics.valve import spring_force
 
-__all__ = ["Window", "Experiment", "noise_std", "prepare_experiment", "load_shape"]
+__all__ = ["Window", "Experiment", "Rejected", "prepare_experiment", "load_shape"]
 
 _PRESSURE_SIGMA_FLOOR = 300.0  # Pa: the interpolation error of 10 kHz pressures near valve events
 _POSITION_SIGMA_FLOOR = 1e-7  # m
 _MAX_GAP = 3  # samples: shorter gaps between windows of the same contact are closed
+#: smallest spread a sample is judged against when looking for outliers: a few quantisation steps of a
+#: 16-bit channel (pressures over 0-10 MPa: 153 Pa; LTS positions: about 1 um), so that noise-free or
+#: quantised records do not make single steps outliers
+_OUTLIER_FLOOR = {"pressure": 1e3, "position": 2e-6, "voltage": 5e-4}
+#: the channels that tell a sensor's spike from an event of the hydraulics (:func:`_screen`)
+_SCREENED = (*(n for n in REQUIRED_CHANNELS if n != "time"), *(c for pair in VALVE_CHANNELS.values() for c in pair))
+
+
+@dataclass(frozen=True)
+class Rejected:
+    """Samples of one channel left out of the fit: ``reason`` is ``"invalid"`` (NaN in the file: a dropout,
+    a saturated sample, a DAQ gap), ``"beyond travel"`` (a position outside the valve's travel: a sensor
+    at its rail) or ``"outlier"`` (an isolated spike, :func:`checkvalve.estimation.screening.isolated_spikes`)."""
+
+    channel: str
+    reason: str
+    indices: np.ndarray
+
+    @property
+    def runs(self) -> list[list[int]]:
+        """The rejected samples as inclusive ``[start, stop]`` runs of consecutive indices."""
+        idx = np.asarray(self.indices)
+        if idx.size == 0:
+            return []
+        breaks = np.nonzero(np.diff(idx) > 1)[0]
+        starts = np.r_[idx[0], idx[breaks + 1]]
+        stops = np.r_[idx[breaks], idx[-1]]
+        return [[int(a), int(b)] for a, b in zip(starts, stops, strict=True)]
 
 
 @dataclass(frozen=True)
@@ -56,31 +85,26 @@ class Experiment:
     crank: CrankFit
     revolutions: int
     averaged: bool
+    rejected: tuple[Rejected, ...] = ()
 
     @property
     def n_fitted(self) -> int:
         return sum(w.intervals + 1 for w in self.windows)
 
 
-def noise_std(y: np.ndarray) -> float:
-    """Robust white-noise standard deviation from second differences: 1.4826 MAD / sqrt(6)."""
-    d2 = np.diff(np.asarray(y, dtype=float), 2)
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
-
-
-def _positions(traces: Traces, valve: str, where: str, lts, scale_factor) -> np.ndarray:
+def _positions(traces: Traces, valve: str, where: str, lts, scale_factor) -> tuple[np.ndarray, str]:
     ch = traces.channels
     if f"{valve}_position" in ch:
-        return ch[f"{valve}_position"]
+        return ch[f"{valve}_position"], f"{valve}_position"
     voltage = f"{valve}_lts_voltage"
     if voltage not in ch:
         raise DatasetError(f"{where}: missing channel '{valve}_position' (or '{voltage}')")
     if lts is not None:
         from checkvalve.estimation.optics import positions_from_voltages
 
-        return positions_from_voltages(ch[voltage], lts)[0]
+        return positions_from_voltages(ch[voltage], lts)[0], voltage
     if scale_factor is not None:
-        return scale_factor * ch[voltage]  # Eq. (41)
+        return scale_factor * ch[voltage], voltage  # Eq. (41)
     raise DatasetError(
         f"{where}: channel '{voltage}' needs a scale factor: give --lts lts.json (the exact relation of "
         "calibrate lts) or --scale-factor MM_PER_V"
@@ -106,6 +130,7 @@ def _revolution_slices(t: np.ndarray, crank: CrankFit, wanted) -> list[slice]:
 def _firm_windows(
     x, dP, pset: ParameterSet, valve: str, sigma_x, sigma_dP, settings: ContactSettings
 ) -> tuple[Window, ...]:
+    """Runs of firm contact; a window never spans an invalid (NaN) sample of ``x`` or ``dP``."""
     d = pset.disc
     x_stop = pset.valve(valve).x_stop
     if settings.phases == "all":
@@ -115,11 +140,12 @@ def _firm_windows(
     if settings.phases == "position":
         margin = -np.inf  # whatever pushes the disc
     band = 3.0 * sigma_x
+    valid = np.isfinite(x) & np.isfinite(dP)
     seat = (x < band) & (push < -margin)
     stop = (x > x_stop - band) & (push > margin)
     out = []
     for contact, mask in (("seat", seat), ("stop", stop)):
-        mask = _close_gaps(mask, _MAX_GAP)
+        mask = _close_gaps(mask, _MAX_GAP) & valid
         edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
         for a, b in zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0] - 1, strict=True):
             if b - a + 1 >= settings.min_window:
@@ -152,16 +178,21 @@ def prepare_experiment(
     if settings.phases not in PHASES:
         raise ParameterError(f"phases must be one of {', '.join(PHASES)}, not {settings.phases!r}")
     ch = traces.channels
-    x = _positions(traces, valve, where, lts, scale_factor)
-    dP = (
-        ch["tank_pressure"] - ch["cylinder_pressure"]
-        if valve == "inlet"
-        else ch["cylinder_pressure"] - ch["load_pressure"]
+    x, x_channel = _positions(traces, valve, where, lts, scale_factor)
+    high, low = ("tank_pressure", "cylinder_pressure") if valve == "inlet" else ("cylinder_pressure", "load_pressure")
+    read, rejected = _screen(
+        {"piston_position": ch["piston_position"], high: ch[high], low: ch[low], x_channel: x},
+        {n: ch[n] for n in _SCREENED if n in ch},
+        x_channel,
+        pset.valve(valve).x_stop,
+        settings,
+        where,
     )
+    x, dP = read[x_channel], read[high] - read[low]
     t = ch["time"]
-    crank = fit_crank(
-        t, ch["piston_position"], pset.pump.crank_radius, pset.pump.rod_length, traces.pump_speed_rpm, where
-    )
+    piston = read["piston_position"]
+    ok = np.isfinite(piston)
+    crank = fit_crank(t[ok], piston[ok], pset.pump.crank_radius, pset.pump.rod_length, traces.pump_speed_rpm, where)
     slices = _revolution_slices(t, crank, settings.revolutions)
     if settings.phase_average and len(slices) > 1:
         # every revolution resampled at the crank angles of the first one, then averaged
@@ -186,10 +217,10 @@ def prepare_experiment(
         else max(noise_std(dP_used), _PRESSURE_SIGMA_FLOOR)
     )
     opening = 10.0 * sigma_x + 5e-6
-    if np.max(x_used) < opening:
+    if not np.nanmax(x_used) >= opening:
         raise DatasetError(
             f"{where}: the {valve} valve never opens in the data (largest position "
-            f"{np.max(x_used) * 1e6:.3g} um, below {opening * 1e6:.3g} um)"
+            f"{np.nanmax(x_used) * 1e6:.3g} um, below {opening * 1e6:.3g} um)"
         )
     windows = _firm_windows(x_used, dP_used, pset, valve, sigma_x, sigma_dP, settings)
     if not windows:
@@ -206,7 +237,7 @@ def prepare_experiment(
         time=t_used,
         position=x_used,
         dP=dP_used,
-        dP_rate=np.gradient(dP_used, t_used),
+        dP_rate=_rate(dP_used, t_used),
         angle_deg=angle,
         windows=windows,
         sigma_x=float(sigma_x),
@@ -214,6 +245,7 @@ def prepare_experiment(
         crank=crank,
         revolutions=len(slices),
         averaged=bool(settings.phase_average and len(slices) > 1),
+        rejected=rejected,
     )
 
 
@@ -230,3 +262,76 @@ def load_shape(e: Experiment, win: Window, pset: ParameterSet, valve: str) -> np
     sl = slice(win.start, win.stop + 1)
     push = np.abs(e.dP[sl] * circle_area(d.d_valve) + spring_force(e.position[sl], d.k_spring, d.x_preload))
     return push / max(float(np.max(push)), 1e-12)
+
+
+def _floor(name: str) -> float:
+    kind = "pressure" if name.endswith("_pressure") else "voltage" if name.endswith("_voltage") else "position"
+    return _OUTLIER_FLOOR[kind]
+
+
+def _screen(
+    channels: dict[str, np.ndarray],
+    others: dict[str, np.ndarray],
+    x_channel: str,
+    x_stop: float,
+    settings: ContactSettings,
+    where: str,
+):
+    """The channels the fit reads with every sample it must not use set to NaN, and what was left out.
+
+    Invalid samples (NaN) and positions beyond the valve's travel (``-x_stop`` to ``2 x_stop``: no disc
+    gets there, a sensor at its rail does) are an error unless ``settings.mask_invalid``; isolated
+    spikes are left out unless ``settings.reject_outliers`` is false (``others``, the file's other
+    channels, tell a spike from an event of the hydraulics that they see too).
+    """
+    out, bad = {}, {}
+    for name, y in channels.items():
+        y = np.array(y, dtype=float)
+        bad[name] = {"invalid": ~np.isfinite(y)}
+        if name == x_channel:
+            bad[name]["beyond travel"] = np.isfinite(y) & ((y < -x_stop) | (y > 2.0 * x_stop))
+        for reason, mask in bad[name].items():
+            if mask.any() and not settings.mask_invalid:
+                k = int(np.argmax(mask))
+                what = (
+                    "an invalid (NaN) sample"
+                    if reason == "invalid"
+                    else f"a position of {y[k] * 1e3:.4g} mm, beyond the valve's travel ({-x_stop * 1e3:.3g} to "
+                    f"{2 * x_stop * 1e3:.3g} mm: a sensor at its rail, or a wrong offset)"
+                )
+                raise DatasetError(
+                    f"{where}: channel {name!r} has {what} at index {k} ({int(mask.sum())} such in all); "
+                    "--mask-invalid leaves such samples out of the fit"
+                )
+            y[mask] = np.nan
+        out[name] = y
+    if settings.reject_outliers and settings.phases != "all":
+        screened = {n: (y, _floor("position" if n == x_channel else n)) for n, y in out.items()}
+        screened.update({n: (y, _floor(n)) for n, y in others.items() if n not in screened})
+        for name, mask in isolated_spikes(screened, settings.outlier_sigmas).items():
+            if name in out:
+                bad[name]["outlier"] = mask
+                out[name][mask] = np.nan
+    rejected = tuple(
+        Rejected(name, reason, np.nonzero(mask)[0])
+        for name, r in bad.items()
+        for reason, mask in r.items()
+        if mask.any()
+    )
+    if settings.phases == "all" and rejected:
+        r = rejected[0]
+        raise DatasetError(
+            f"{where}: channel {r.channel!r} has {r.reason} samples (first at {int(r.indices[0])}): a fit over the "
+            "whole record (phases='all') needs every sample"
+        )
+    return out, rejected
+
+
+def _rate(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """dy/dt: central differences (:func:`numpy.gradient`), one-sided next to an invalid sample."""
+    rate = np.gradient(y, t)
+    step = np.diff(y) / np.diff(t)
+    ahead, back = np.r_[step, np.nan], np.r_[np.nan, step]
+    fix = ~np.isfinite(rate)
+    rate[fix] = np.where(np.isfinite(ahead), ahead, back)[fix]
+    return rate

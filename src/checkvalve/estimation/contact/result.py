@@ -67,6 +67,12 @@ class ContactFit:
                 f"{e.sigma_dP / 1e3:.2f} kPa, windows: "
                 + ", ".join(f"{w.contact} {w.intervals + 1}" for w in e.windows)
             )
+            for r in e.rejected:
+                runs = r.runs
+                where = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in runs[:8]) + (
+                    " ..." if len(runs) > 8 else ""
+                )
+                out.append(f"    left out of the fit: {r.channel} {r.indices.size} {r.reason} sample(s) at {where}")
         out.append(f"\n  {'parameter':10s}{'value':>13s}{'std. error':>12s}{'95% profile interval':>31s}  verdict")
         for p in self.parameters:
             lo, hi = p.ci95_profile
@@ -120,6 +126,10 @@ class ContactFit:
                     "position_sigma_um": e.sigma_x * 1e6,
                     "pressure_sigma_kpa": e.sigma_dP / 1e3,
                     "windows": [{"start": w.start, "stop": w.stop, "contact": w.contact} for w in e.windows],
+                    "rejected_samples": [
+                        {"channel": r.channel, "reason": r.reason, "count": int(r.indices.size), "runs": r.runs}
+                        for r in e.rejected
+                    ],
                 }
                 for e in self.experiments
             ],

@@ -45,6 +45,12 @@ class ContactSettings:
     profile_step: float = 0.25  # decades (log parameters) or um / us (linear ones)
     profile_max_steps: int = 24
     level: float = 0.95
+    #: leave invalid samples (NaN: dropouts, saturation, DAQ gaps) and positions beyond the valve's
+    #: travel out of the fit (a window ends at them); false: such a sample is an error
+    mask_invalid: bool = False
+    #: leave isolated outliers (spikes) of the pressures and positions out of the fit
+    reject_outliers: bool = True
+    outlier_sigmas: float = 8.0  # robust standard deviations (checkvalve.estimation.screening.isolated_spikes)
     #: (name, lower, upper) in SI: bounds that replace the defaults of :data:`FREE_PARAMETERS`
     bounds: tuple[tuple[str, float, float], ...] = ()
 

@@ -1,0 +1,41 @@
+"""The ``calibrate`` command line. Argument parsing only: each subcommand calls the library.
+
+Exit codes: 0 success, 2 bad input (unknown condition or key, bad value, bad file), 1 solver failure
+or a periodic solution that did not converge. Errors are one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from collections.abc import Sequence
+
+from checkvalve.cli.commands import COMMANDS
+from checkvalve.cli.parser import build_parser
+from checkvalve.errors import CheckvalveError
+
+__all__ = ["main"]
+
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``) and return the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help, --version or a usage error
+        return int(exc.code or 0)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s", stream=sys.stderr
+    )
+    # one BLAS thread per process: the solvers' matrices are small, and BLAS threads only fight over
+    # the two cores with the worker processes (the user's own setting wins)
+    for var in _THREAD_VARIABLES:
+        os.environ.setdefault(var, "1")
+    try:
+        return COMMANDS[args.command](args)
+    except CheckvalveError as exc:
+        print(f"calibrate: error: {exc}", file=sys.stderr)
+        return exc.exit_code

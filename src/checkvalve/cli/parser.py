@@ -1,0 +1,186 @@
+"""The ``calibrate`` argument parser: every subcommand, its options and their help."""
+
+from __future__ import annotations
+
+import argparse
+
+from checkvalve import __version__
+
+__all__ = ["build_parser", "MAX_REVOLUTIONS"]
+
+MAX_REVOLUTIONS = 1_000  # about 1e6 samples at 10 kHz
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit code 2, like the library's input errors."""
+
+    def error(self, message):  # pragma: no cover - exercised through main()
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="calibrate", description="Identify, calibrate and simulate a piston pump and its disc check valves."
+    )
+    parser.add_argument("--version", action="version", version=f"checkvalve {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def parameter_options(p):
+        p.add_argument(
+            "--params",
+            action="append",
+            default=[],
+            metavar="OVERLAY.toml",
+            help="parameter overlay (repeatable, applied in order)",
+        )
+        p.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="KEY=VALUE",
+            help="replace one value: a parameter (valve.delivery.k_seat=2e6, SI unless a unit is given: "
+            "'valve.delivery.x_stop=1.0 mm'), a condition field (condition.speed=600 rpm) or a solver "
+            "setting (solver.reltol=1e-9)",
+        )
+
+    sim = sub.add_parser(
+        "simulate", help="the pump at cyclic steady state: delivery, valve timing, backflow, force budget"
+    )
+    sim.add_argument(
+        "--condition",
+        action="append",
+        metavar="NAME",
+        help="operating condition (repeatable, or 'all'; default baseline); see 'calibrate conditions'",
+    )
+    parameter_options(sim)
+    sim.add_argument("--revolutions", type=int, default=1, metavar="N", help="revolutions written to --out (default 1)")
+    sim.add_argument(
+        "--from-rest",
+        action="store_true",
+        help="write a start-up transient from rest to --out instead of the periodic state",
+    )
+    sim.add_argument("--out", metavar="TRACES.h5", help="write traces (HDF5, 10 kHz) of the condition")
+    sim.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    sim.add_argument(
+        "--json", action="store_true", help="print the metrics as JSON (one object; keyed by condition if several)"
+    )
+
+    cd = sub.add_parser("cd", help="fit the discharge-coefficient correlation (Eq. 27) to flow-bench runs")
+    cd.add_argument("csv", metavar="FILE.csv", help="flow-bench data: opening, flow_rate, pressure_drop with units")
+    cd.add_argument("--out", metavar="DIR", help="output folder (default reports/cd/<file stem>/)")
+    parameter_options(cd)
+    cd.add_argument(
+        "--columns",
+        metavar="NAME=COLUMN,...",
+        help="read other column names (without their unit), e.g. opening=Öffnung,flow_rate=Q,pressure_drop=dP",
+    )
+    cd.add_argument("--loss", choices=("linear", "soft_l1", "huber"), default="linear", help="robust loss for outliers")
+    cd.add_argument("--starts", type=int, default=8, metavar="N", help="multi-start: starting points (default 8)")
+    cd.add_argument("--drop-invalid", action="store_true", help="skip rows with non-finite or non-positive values")
+    cd.add_argument(
+        "--sheet", metavar="NAME", help="the sheet of an .xlsx / .ods workbook (default: the first with the columns)"
+    )
+    cd.add_argument(
+        "--drop-duplicates", action="store_true", help="fit a repeated row once (it is reported either way)"
+    )
+    cd.add_argument("--absolute-sigma", action="store_true", help="take the uncertainties as absolute (no rescaling)")
+    cd.add_argument("--force", action="store_true", help="overwrite existing result files")
+    cd.add_argument("--json", action="store_true", help="print cd_fit.json instead of the table")
+
+    def mc_options(p):
+        p.add_argument("--trials", type=int, metavar="N", help="Monte Carlo trials (default: adaptive, JCGM 101 7.9)")
+        p.add_argument("--seed", type=int, default=0, metavar="S", help="Monte Carlo seed (default 0)")
+        p.add_argument("--force", action="store_true", help="overwrite existing result files")
+        p.add_argument("--json", action="store_true", help="print the result JSON instead of the table")
+
+    ri = sub.add_parser("refractive", help="refractive indices (Eq. 30) with Eq. 31, GUM and Monte Carlo uncertainties")
+    ri.add_argument("toml", metavar="FILE.toml", help="the experiment: [sensor] and [materials.NAME] (paper Table 2)")
+    ri.add_argument("--out", metavar="DIR", help="output folder (default reports/refractive/<file stem>/)")
+    mc_options(ri)
+
+    lts = sub.add_parser("lts", help="LTS actual scale factors (Eqs. 32-41) with their uncertainties")
+    lts.add_argument("toml", metavar="FILE.toml", help="the geometry: [sensor], [indices], [manifolds.NAME] (Table 4)")
+    lts.add_argument(
+        "--indices", metavar="refractive.json", help="take n_oil and n_pmma from a calibrate refractive result"
+    )
+    lts.add_argument("--convert", metavar="TRACES.h5", help="turn a trace file's LTS voltages into positions")
+    lts.add_argument("--out", metavar="DIR", help="output folder (default reports/lts/<file stem>/)")
+    mc_options(lts)
+
+    ct = sub.add_parser("contact", help="seat and stop stiffness and damping from valve-position traces")
+    ct.add_argument("traces", nargs="+", metavar="TRACES.h5", help="trace files (fitted jointly)")
+    ct.add_argument("--valve", required=True, choices=("inlet", "delivery"))
+    ct.add_argument(
+        "--free",
+        metavar="NAME,...",
+        help="free parameters (default k_seat,c_seat,k_stop,c_stop; also x_preload, mass, offset, delay)",
+    )
+    parameter_options(ct)
+    ct.add_argument(
+        "--lts", metavar="FILE", help="convert LTS voltages exactly: a calibrate lts result (lts.json) or geometry TOML"
+    )
+    ct.add_argument("--scale-factor", type=float, metavar="MM_PER_V", help="convert LTS voltages linearly (Eq. 41)")
+    ct.add_argument(
+        "--revolutions", metavar="LIST", help="complete revolutions to use, 0-based, e.g. 0,1 or 0-2 (default all)"
+    )
+    ct.add_argument("--phase-average", action="store_true", help="average the revolutions at equal crank angle first")
+    ct.add_argument(
+        "--phases", choices=("firm", "position", "all"), default="firm", help="which samples are fitted (default firm)"
+    )
+    ct.add_argument("--no-profiles", action="store_true", help="skip the profile likelihoods")
+    ct.add_argument(
+        "--mask-invalid",
+        action="store_true",
+        help="leave invalid samples (NaN: dropouts, saturation, DAQ gaps) and positions beyond the valve's travel "
+        "out of the fit (a window ends at them); without it they are an error",
+    )
+    ct.add_argument(
+        "--keep-outliers", action="store_true", help="keep isolated spikes of the pressures and positions in the fit"
+    )
+    ct.add_argument("--out", metavar="DIR", help="output folder (default reports/contact/<valve>/)")
+    ct.add_argument("--force", action="store_true", help="overwrite existing result files")
+    ct.add_argument("--json", action="store_true", help="print contact_fit.json instead of the table")
+
+    imp = sub.add_parser(
+        "import",
+        help="a rig recording (TDMS, MDF4, MAT, CSV) to a trace file through a channel map",
+        description="Read FILE (.tdms, .mf4/.mdf, .mat, .csv/.txt) through the channel map MAP.toml (sources, "
+        "gains, offsets, units, delays, saturation ranges) and write the trace format (datasets/README.md); "
+        "invalid samples become NaN. The map format is in datasets/README.md.",
+    )
+    imp.add_argument("file", metavar="FILE", help="the recording")
+    imp.add_argument("--map", required=True, metavar="MAP.toml", help="the channel map")
+    imp.add_argument("--out", required=True, metavar="TRACE.h5", help="the trace file to write")
+    imp.add_argument("--force", action="store_true", help="replace an existing output file")
+
+    par = sub.add_parser("params", help="print the resolved parameter set (Table 1 plus overlays) as TOML")
+    parameter_options(par)
+
+    sub.add_parser("conditions", help="list the operating conditions")
+
+    def workflow_options(p):
+        p.add_argument("--out", default="reports", metavar="DIR", help="where results go (default reports/)")
+        p.add_argument(
+            "--samples", type=int, metavar="N", help="Monte Carlo samples per condition (default: the pump recipe's)"
+        )
+        p.add_argument(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="run the Monte Carlo solves on a Dask cluster (tcp://HOST:PORT) instead of local processes",
+        )
+        p.add_argument("--workers", type=int, metavar="N", help="local processes (default: one per core)")
+        p.add_argument("--force", action="store_true", help="ignore the cache: run every recipe again")
+
+    run = sub.add_parser(
+        "run", help="run one calibration recipe (and the recipes it needs, from the cache where unchanged)"
+    )
+    run.add_argument("recipe", metavar="RECIPE.toml", help="e.g. calibration/cd.toml")
+    workflow_options(run)
+    rep = sub.add_parser(
+        "report",
+        help="run every recipe in dependency order and write the uncertainty report (index.html, results.json)",
+    )
+    rep.add_argument("--recipes", default="calibration", metavar="DIR", help="recipe folder (default calibration/)")
+    workflow_options(rep)
+    return parser
