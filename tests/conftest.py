@@ -14,6 +14,17 @@ from checkvalve.simulation import PumpSimulator
 
 #: the checkout
 REPO = Path(__file__).resolve().parents[1]
+#: the recipes shipped in calibration/
+SHIPPED_RECIPES = {
+    "refractive",
+    "lts",
+    "cd",
+    "contact_inlet",
+    "contact_delivery",
+    "pump",
+    "rig_import",
+    "contact_rig",
+}
 #: the paper and reference data beside the checkout (tests may read it in place, never copy it)
 SHARED = REPO.parent / "shared"
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from checkvalve.cli import main
-from tests.conftest import REPO
+from tests.conftest import REPO, SHIPPED_RECIPES
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -47,7 +47,10 @@ def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
     assert code == 0
     results = json.loads((out / "results.json").read_text())
     assert results["status"] == "ok"
-    assert set(results["stages"]) == {"refractive", "lts", "cd", "contact_inlet", "contact_delivery", "pump"}
+    assert set(results["stages"]) == SHIPPED_RECIPES
+    rig = results["stages"]["contact_rig"]["data"]["experiments"][0]["rejected_samples"]
+    assert {(r["channel"], r["reason"], r["count"]) for r in rig} >= {("cylinder_pressure", "outlier", 10)}
+    assert "rig recording, rig_import" in results["summary"]
     assert all(not s["cached"] for s in results["stages"].values())
     pump = results["stages"]["pump"]["data"]
     delivery = pump["conditions"]["baseline"]["predictions"]["delivery"]
@@ -85,14 +88,7 @@ def test_a_second_run_comes_from_the_cache(report, capsys):
     path.write_text(path.read_text().replace("starts = 8", "starts = 4"))
     assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 0
     cached = {n: s["cached"] for n, s in json.loads((out / "results.json").read_text())["stages"].items()}
-    assert cached == {
-        "refractive": True,
-        "lts": True,
-        "cd": False,
-        "contact_inlet": True,
-        "contact_delivery": True,
-        "pump": False,
-    }
+    assert cached == {name: name not in ("cd", "pump") for name in SHIPPED_RECIPES}
 
 
 def test_run_takes_one_recipe_and_its_inputs(report, tmp_path, capsys):

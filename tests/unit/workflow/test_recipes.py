@@ -8,7 +8,7 @@ import pytest
 
 from checkvalve.errors import ParameterError
 from checkvalve.workflow.recipes import contact_bounds, content_hash, dependency_order, load_recipe, load_recipes
-from tests.conftest import REPO
+from tests.conftest import REPO, SHIPPED_RECIPES
 
 SHIPPED = REPO / "calibration"
 
@@ -31,10 +31,18 @@ def edit(folder, name, old, new):
     return path
 
 
+def test_a_contact_recipe_needs_traces_or_an_import(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text('[recipe]\nkind = "contact"\n[fit]\nvalve = "delivery"\n')
+    with pytest.raises(ParameterError, match=r"c\.toml: inputs\.traces: missing: give trace files, or import recipes"):
+        load_recipe(path)
+
+
 def test_the_shipped_recipes_load_in_dependency_order():
     recipes = load_recipes(SHIPPED)
-    assert set(recipes) == {"refractive", "lts", "cd", "contact_inlet", "contact_delivery", "pump"}
+    assert set(recipes) == SHIPPED_RECIPES
     order = dependency_order(recipes)
+    assert order.index("rig_import") < order.index("contact_rig") and order.index("lts") < order.index("contact_rig")
     assert order.index("refractive") < order.index("lts") < order.index("contact_delivery") < order.index("pump")
     assert order.index("cd") < order.index("pump")
     assert dependency_order(recipes, ["lts"]) == ["refractive", "lts"]
