@@ -18,7 +18,7 @@ import time
 import numpy as np
 from scipy.optimize import curve_fit
 
-from checkvalve.estimation.cd import BenchData, BenchUncertainty, fit_discharge_coefficient
+from checkvalve.estimation.cd import BenchData, BenchUncertainty, eq28_coefficients, fit_discharge_coefficient
 from checkvalve.parameters import load_parameters
 from checkvalve.physics.orifice import reynolds_coefficient, wu_discharge_coefficient
 from checkvalve.physics.valve import curtain_area
@@ -33,7 +33,7 @@ def synthetic(pset, n_per=40, openings=(0.25e-3, 0.5e-3, 0.8e-3, 1.0e-3, 1.2e-3)
     for xo in openings:
         re = np.geomspace(3, 70, n_per)
         q = re / k
-        p = 0.5 * rho * (q / (wu_discharge_coefficient(re, 0.7864, -0.8738, 0.1058, 0.9505) * curtain_area(xo, d))) ** 2
+        p = 0.5 * rho * (q / (wu_discharge_coefficient(re, *eq28_coefficients()) * curtain_area(xo, d))) ** 2
         x += [xo] * n_per
         Q += list(q + rng.normal(size=q.size) * u.flow(q))
         dP += list(p + rng.normal(size=p.size) * u.pressure_drop(p))

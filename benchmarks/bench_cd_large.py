@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from checkvalve.estimation.cd import BenchUncertainty
+from checkvalve.estimation.cd import BenchUncertainty, eq28_coefficients
 from checkvalve.parameters import load_parameters
 from checkvalve.physics.orifice import reynolds_coefficient, wu_discharge_coefficient
 from checkvalve.physics.valve import curtain_area
@@ -42,7 +42,7 @@ def write_synthetic_bench(path: Path, rows: int, seed: int = SEED) -> None:
     """Write ``rows`` SYNTHETIC bench points (Eq. 28 with the bench noise) to ``path`` as CSV."""
     p = load_parameters()
     rho, mu, d_port = p.fluid.rho, p.fluid.mu, p.disc.d_port
-    coef = (p.discharge.Cd_inf, p.discharge.wu_A, p.discharge.wu_B, p.discharge.wu_C)
+    coef = eq28_coefficients()
     u = BenchUncertainty()
     rng = np.random.default_rng(seed)
     x_mm = np.asarray(OPENINGS_MM)[np.arange(rows) % len(OPENINGS_MM)]

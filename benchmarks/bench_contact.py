@@ -60,7 +60,7 @@ def noise_handling(sim, pset, seeds, whole_seeds):
     print(f"1. noise handling: delivery valve, 3 um / 3 kPa noise, one revolution, seeds 0-{seeds - 1}")
     head = f"   {'phases':10s}{'converged':>10s}{'k_seat err':>12s}{'cover':>7s}"
     print(head + f"{'c_seat err':>12s}{'cover':>7s}{'time':>8s}")
-    for phases in ("firm", "position", "all"):
+    for phases in cf.PHASES:
         # the whole revolution is slow (the switched contact): fewer seeds, at most 100 iterations
         runs = seeds if phases != "all" else min(seeds, whole_seeds)
         if runs == 0:

@@ -28,7 +28,7 @@ import tomllib
 from pathlib import Path
 
 from checkvalve.estimation.contact import ContactSettings, fit_contact, prepare_experiment
-from checkvalve.estimation.optics import load_lts_manifolds
+from checkvalve.estimation.lts_positions import load_lts_manifolds
 from checkvalve.io import read_traces
 from checkvalve.io.rig import import_recording
 from checkvalve.parameters import load_parameters

@@ -19,7 +19,7 @@ from pathlib import Path
 from checkvalve.estimation.optics import load_refractive_experiment
 from checkvalve.physics.optics import refractive_index
 from checkvalve.uncertainty import propagate
-from checkvalve.workflow.stages import calibrate_lts_geometry
+from checkvalve.workflow.optics_stages import calibrate_lts_geometry
 
 DATA = Path(__file__).resolve().parents[1] / "datasets"
 

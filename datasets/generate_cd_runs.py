@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from checkvalve.estimation.cd import BenchUncertainty
+from checkvalve.estimation.cd import BenchUncertainty, eq28_coefficients
 from checkvalve.parameters import load_parameters
 from checkvalve.physics.orifice import reynolds_coefficient, wu_discharge_coefficient
 from checkvalve.physics.valve import curtain_area
@@ -31,7 +31,7 @@ RE_RANGE = (3.0, 70.0)
 def generate(seed: int = SEED) -> str:
     p = load_parameters()
     rho, mu, d_port = p.fluid.rho, p.fluid.mu, p.disc.d_port
-    coef = (p.discharge.Cd_inf, p.discharge.wu_A, p.discharge.wu_B, p.discharge.wu_C)
+    coef = eq28_coefficients()
     u = BenchUncertainty()
     rng = np.random.default_rng(seed)
     k_re = reynolds_coefficient(rho, mu, d_port)

@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from checkvalve.estimation.optics import load_lts_manifolds, lts_voltages
+from checkvalve.estimation.lts_positions import load_lts_manifolds
+from checkvalve.estimation.optics import lts_voltages
 from checkvalve.io import Traces, write_traces
 from checkvalve.parameters import load_condition, load_parameters
 from checkvalve.simulation import PumpSimulator

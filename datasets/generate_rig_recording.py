@@ -53,10 +53,10 @@ from generate_cd_runs import generate as cd_runs_csv
 from generate_lts_traces import PISTON_NOISE, POSITION_NOISE, PRESSURE_NOISE
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
-from checkvalve.estimation.optics import load_lts_manifolds, lts_voltages
+from checkvalve.estimation.lts_positions import load_lts_manifolds
+from checkvalve.estimation.optics import lts_voltages
 from checkvalve.io.output import write_files
-from checkvalve.parameters import load_condition, load_parameters
-from checkvalve.parameters.loader import to_toml, with_values
+from checkvalve.parameters import load_condition, load_parameters, to_toml, with_values
 from checkvalve.simulation import PumpSimulator
 
 SEED = 20261216

@@ -116,6 +116,31 @@ def build_evaluator(
 
     ``method`` forces one of :data:`JACOBIAN_METHODS` (still checked); by default the first that works
     is used. Raises ``ValueError`` if the model itself cannot be evaluated at ``p0``.
+
+    Parameters
+    ----------
+    model : callable
+        ``model(x, p)`` written with numpy functions, returning ``n`` values (or one, broadcast to ``n``).
+    x : numpy.ndarray
+        The fixed data (any shape the model accepts; may be empty).
+    p0 : numpy.ndarray
+        The parameter vector at which the methods are checked, shape (n_p,).
+    n : int
+        Number of model values (residuals).
+    method : {None, "casadi", "complex_step", "finite_difference"}, optional
+        Force one method; None tries them in the order of :data:`JACOBIAN_METHODS`.
+
+    Returns
+    -------
+    ModelEvaluator
+        ``value(p)`` of shape (n,), ``jacobian(p)`` of shape (n, n_p), and the ``method`` that passed its
+        check.
+
+    Raises
+    ------
+    ValueError
+        If the model cannot be evaluated at ``p0``, returns the wrong number of values or non-finite ones,
+        ``method`` is unknown, or no method passes its check.
     """
     value = _plain(model, x, n)
     try:

@@ -14,7 +14,27 @@ __all__ = ["read_toml", "did_you_mean"]
 
 
 def read_toml(path: str | Path, error: type[CheckvalveError] = DatasetError, what: str = "file") -> dict[str, Any]:
-    """The parsed file; a missing file or a syntax error raises ``error`` naming the file."""
+    """The parsed file; a missing file or a syntax error raises ``error`` naming the file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file.
+    error : type of CheckvalveError, optional
+        The exception class raised on failure (default :class:`~checkvalve.errors.DatasetError`).
+    what : str, optional
+        What the file is, for the message (e.g. ``"parameter file"``: "no such parameter file").
+
+    Returns
+    -------
+    dict of str to object
+        The parsed document.
+
+    Raises
+    ------
+    CheckvalveError
+        An instance of ``error`` if the file does not exist or is not valid TOML.
+    """
     path = Path(path)
     try:
         with path.open("rb") as fh:
@@ -30,6 +50,22 @@ def did_you_mean(key: str, valid: Iterable[str], *, show_valid: bool = False, li
 
     ``"; did you mean 'x'?"`` when one of ``valid`` is close to ``key``, else ``"; valid: a, b, c"``;
     with ``show_valid`` both (``"; did you mean 'x'? valid: a, b, c"``). At most ``limit`` names are listed.
+
+    Parameters
+    ----------
+    key : str
+        The unknown name that was given.
+    valid : iterable of str
+        The names that would have been accepted.
+    show_valid : bool, optional
+        List the valid names also when a close match is found.
+    limit : int, optional
+        Largest number of valid names listed; the rest are counted.
+
+    Returns
+    -------
+    str
+        The hint, starting with ``"; "``; ``"; there are none"`` when ``valid`` is empty.
     """
     names = list(valid)
     listing = ", ".join(names[:limit]) + (f", ... ({len(names)} in all)" if len(names) > limit else "")

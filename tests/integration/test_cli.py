@@ -8,6 +8,8 @@ import pytest
 from checkvalve.cli import main
 from checkvalve.io import read_traces
 
+from ..conftest import REPO
+
 
 def run(capsys, *argv):
     code = main(list(argv))
@@ -125,3 +127,16 @@ def test_params_and_conditions_commands(capsys):
 def test_usage_errors_exit_2(capsys):
     code, _, err = run(capsys, "simulate", "--revolutions", "many")
     assert code == 2 and "invalid int value" in err
+
+
+def test_report_records_the_argv_main_was_given(capsys, tmp_path, monkeypatch):
+    recipes = tmp_path / "calibration"
+    recipes.mkdir()
+    text = (REPO / "calibration" / "refractive.toml").read_text()
+    (recipes / "refractive.toml").write_text(text.replace('"../datasets/', f'"{REPO}/datasets/'))
+    argv = ["report", "--recipes", str(recipes), "--out", str(tmp_path / "reports")]
+    monkeypatch.setattr("sys.argv", ["calibrate", "something", "else"])  # not what the report ran with
+    code, _, err = run(capsys, *argv)
+    assert code == 0, err
+    results = json.loads((tmp_path / "reports" / "results.json").read_text())
+    assert results["command"] == " ".join(["calibrate", *argv])

@@ -80,7 +80,9 @@ def test_bad_input_exits_2_and_writes_nothing(capsys, tmp_path, text, extra, mes
     out = tmp_path / "out"
     code, _, err = run(capsys, "cd", csv, "--out", out, *extra)
     assert code == 2
-    assert message in err and err.count("\n") == 1 and str(csv) in err or "--columns" in err
+    assert message in err and err.count("\n") == 1
+    # the error names where it comes from: the file, or the option whose value is wrong
+    assert str(csv) in err or err.startswith("calibrate: error: --columns: ")
     assert not out.exists()
 
 

@@ -1,6 +1,7 @@
 """``calibrate contact`` end to end on a small synthetic file."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -29,7 +30,8 @@ def test_contact_writes_results_and_an_overlay(capsys, tmp_path, trace_file):
     out = tmp_path / "c"
     code, text, err = run(capsys, "contact", trace_file, "--valve", "delivery", "--free", "k_seat,c_seat", "--out", out)
     assert code == 0, err
-    assert "k_seat" in text and "identifiable" in text and "rpm" in text
+    assert "rpm" in text
+    assert re.search(r"^  k_seat .*\]  identifiable  \[N/m\]$", text, re.MULTILINE), text  # the verdict column
     assert "profile k_seat" in err  # progress while the profiles run
     names = sorted(p.name for p in out.iterdir())
     assert names == [

@@ -50,7 +50,7 @@ def test_table4_scale_factors(manifold):
 
 
 def test_measured_indices_reproduce_the_paper_more_closely(tmp_path):
-    from checkvalve.workflow.stages import calibrate_refractive
+    from checkvalve.workflow.optics_stages import calibrate_refractive
 
     run = calibrate_refractive(REPO / "datasets" / "refractive_index.toml", tmp_path / "ri", trials=20_000)
     manifolds, x = load_lts_geometry(

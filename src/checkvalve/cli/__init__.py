@@ -21,12 +21,31 @@ _THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line with ``argv`` (default ``sys.argv[1:]``) and return the exit code."""
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``) and return the exit code.
+
+    Sets ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and ``MKL_NUM_THREADS`` to 1 unless the user has
+    set them, configures logging to stderr (INFO with ``--verbose``), and runs the subcommand.
+
+    Parameters
+    ----------
+    argv : sequence of str or None, optional
+        The arguments after the program name; None reads ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit code: 0 on success (and for ``--help`` / ``--version``), 2 for a usage error or bad
+        input (:class:`~checkvalve.errors.ParameterError`, :class:`~checkvalve.errors.DatasetError`,
+        :class:`~checkvalve.errors.OutputExistsError`), 1 for a solver or estimation failure, a
+        periodic solution or Cd fit that did not converge, or a workflow recipe that did not succeed.
+        A :class:`~checkvalve.errors.CheckvalveError` is printed as one line on stderr, never raised.
+    """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help, --version or a usage error
         return int(exc.code or 0)
+    args.argv = list(argv if argv is not None else sys.argv[1:])  # as given, for the record of the run
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s", stream=sys.stderr
     )

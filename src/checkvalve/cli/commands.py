@@ -120,10 +120,7 @@ def _cmd_cd(args) -> int:
     )
     for problem in run.result.data.dropped:
         _warn(f"{args.csv}: dropped {problem}")
-    if args.json:
-        print(json.dumps(run.result.to_dict(), indent=2))
-    else:
-        print(run.result.summary())
+    print(run.result.to_json() if args.json else run.result.summary())
     print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
     if not run.result.fit.success:
         print(f"calibrate: error: the Cd fit did not converge ({run.result.fit.message})", file=sys.stderr)
@@ -137,14 +134,14 @@ def _check_trials(args) -> None:
 
 
 def _cmd_refractive(args) -> int:
-    from checkvalve.workflow.stages import calibrate_refractive
+    from checkvalve.workflow.optics_stages import calibrate_refractive
 
     _check_trials(args)
     return _print_optics(args, calibrate_refractive(args.toml, args.out, args.trials, args.seed, args.force))
 
 
 def _cmd_lts(args) -> int:
-    from checkvalve.workflow.stages import calibrate_lts_geometry
+    from checkvalve.workflow.optics_stages import calibrate_lts_geometry
 
     _check_trials(args)
     run = calibrate_lts_geometry(args.toml, args.out, args.indices, args.trials, args.seed, args.convert, args.force)
@@ -152,7 +149,7 @@ def _cmd_lts(args) -> int:
 
 
 def _print_optics(args, run) -> int:
-    print(json.dumps(run.payload, indent=2) if args.json else run.summary())
+    print(run.payload.to_json() if args.json else run.payload.summary())
     print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
     return 0
 
@@ -201,11 +198,7 @@ def _cmd_contact(args) -> int:
         force=args.force,
         progress=lambda m: print(f"  {m}", file=sys.stderr),
     )
-    fit = run.result
-    if args.json:
-        print(json.dumps(fit.to_dict(), indent=2))
-    else:
-        print(fit.summary())
+    print(run.result.to_json() if args.json else run.result.summary())
     print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
     return 0
 
@@ -271,8 +264,7 @@ def _workflow_context(args):
 
 def _print_stages(stages) -> None:
     for st in stages.values():
-        where = "cached" if st.cached else f"{st.wall_time_s:.1f} s"
-        print(f"  {st.name:18s} {st.kind:11s} {st.status:8s} ({where}){'  ' + st.message if st.message else ''}")
+        print(st.summary())
 
 
 def _cmd_run(args) -> int:
@@ -303,7 +295,7 @@ def _cmd_report(args) -> int:
     ctx = _workflow_context(args)
     recipes = load_recipes(args.recipes)
     stages = run_recipes(recipes, None, ctx)
-    files = write_report(stages, Path(args.recipes), ctx.out_root, " ".join(["calibrate", *sys.argv[1:]]))
+    files = write_report(stages, Path(args.recipes), ctx.out_root, " ".join(["calibrate", *args.argv]))
     _print_stages(stages)
     bad = [s.name for s in stages.values() if not s.ok]
     print(f"wrote {', '.join(str(f) for f in files)} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
@@ -313,6 +305,7 @@ def _cmd_report(args) -> int:
     return 0
 
 
+#: subcommand name -> its handler, ``handler(args: argparse.Namespace) -> int`` (the exit code)
 COMMANDS = {
     "simulate": _cmd_simulate,
     "cd": _cmd_cd,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from checkvalve import __version__
+from checkvalve.choices import LOSSES, PHASES, VALVES
 
 __all__ = ["build_parser", "MAX_REVOLUTIONS"]
 
@@ -19,6 +20,15 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``calibrate`` parser: global ``--version`` / ``--verbose`` and one subparser per subcommand.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        A parser whose usage errors print one line and exit with code 2; the parsed namespace's
+        ``command`` names the subcommand (a key of :data:`checkvalve.cli.commands.COMMANDS`) and the
+        other attributes are its options.
+    """
     parser = _Parser(
         prog="calibrate", description="Identify, calibrate and simulate a piston pump and its disc check valves."
     )
@@ -75,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=COLUMN,...",
         help="read other column names (without their unit), e.g. opening=Öffnung,flow_rate=Q,pressure_drop=dP",
     )
-    cd.add_argument("--loss", choices=("linear", "soft_l1", "huber"), default="linear", help="robust loss for outliers")
+    cd.add_argument("--loss", choices=LOSSES, default="linear", help="robust loss for outliers")
     cd.add_argument("--starts", type=int, default=8, metavar="N", help="multi-start: starting points (default 8)")
     cd.add_argument("--drop-invalid", action="store_true", help="skip rows with non-finite or non-positive values")
     cd.add_argument(
@@ -110,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ct = sub.add_parser("contact", help="seat and stop stiffness and damping from valve-position traces")
     ct.add_argument("traces", nargs="+", metavar="TRACES.h5", help="trace files (fitted jointly)")
-    ct.add_argument("--valve", required=True, choices=("inlet", "delivery"))
+    ct.add_argument("--valve", required=True, choices=VALVES)
     ct.add_argument(
         "--free",
         metavar="NAME,...",
@@ -125,9 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--revolutions", metavar="LIST", help="complete revolutions to use, 0-based, e.g. 0,1 or 0-2 (default all)"
     )
     ct.add_argument("--phase-average", action="store_true", help="average the revolutions at equal crank angle first")
-    ct.add_argument(
-        "--phases", choices=("firm", "position", "all"), default="firm", help="which samples are fitted (default firm)"
-    )
+    ct.add_argument("--phases", choices=PHASES, default="firm", help="which samples are fitted (default firm)")
     ct.add_argument("--no-profiles", action="store_true", help="skip the profile likelihoods")
     ct.add_argument(
         "--mask-invalid",

@@ -35,6 +35,7 @@ reported to show whether they were right.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
@@ -43,11 +44,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from checkvalve.display import HtmlDisplay, figure_method
 from checkvalve.errors import DatasetError, EstimationError
 from checkvalve.estimation.cd_bench import BENCH_COLUMNS, BenchData, BenchUncertainty, load_bench_data
+from checkvalve.estimation.cd_result import CdCoefficient, CdFitRecord, CdSource, OpeningFit, OpeningTest
 from checkvalve.estimation.least_squares import fit_curve
 from checkvalve.estimation.result import FitResult
-from checkvalve.parameters import ParameterSet
+from checkvalve.parameters import ParameterSet, load_parameters
 from checkvalve.physics.orifice import (
     measured_discharge_coefficient,
     reynolds_number,
@@ -55,15 +58,21 @@ from checkvalve.physics.orifice import (
     wu_reynolds_elasticity,
 )
 from checkvalve.physics.valve import curtain_area
+from checkvalve.schemas import Recorded
 
 __all__ = [
     "BENCH_COLUMNS",
     "BenchData",
     "BenchUncertainty",
     "CdFit",
+    "CdFitRecord",
+    "CdCoefficient",
+    "CdSource",
+    "OpeningTest",
     "load_bench_data",
     "fit_discharge_coefficient",
     "CD_PARAMETER_NAMES",
+    "eq28_coefficients",
 ]
 
 CD_PARAMETER_NAMES = ("Cd_inf", "A", "B", "C")
@@ -81,6 +90,13 @@ _EXPLORE_POINTS = 20_000
 _SHOWN_DUPLICATES = 5
 
 logger = logging.getLogger(__name__)
+
+
+@functools.cache
+def eq28_coefficients() -> tuple[float, float, float, float]:
+    """The paper's Eq. (28): ``(Cd_inf, A, B, C)`` of the packaged Table 1 (:data:`CD_PARAMETER_NAMES`' order)."""
+    flat = load_parameters().flat()
+    return tuple(flat[key] for key in OVERLAY_KEYS)
 
 
 def wu_model(Re, p):
@@ -128,8 +144,10 @@ def _wu_log_jacobian(Re, q):
 
 
 @dataclass(frozen=True)
-class CdFit:
-    """The calibrated correlation with everything needed to judge it."""
+class CdFit(HtmlDisplay, Recorded):
+    """The calibrated correlation with everything needed to judge it; ``to_record()`` is ``cd_fit.json``'s part."""
+
+    record_type = CdFitRecord
 
     fit: FitResult
     reynolds: np.ndarray
@@ -137,7 +155,7 @@ class CdFit:
     cd_sigma: np.ndarray
     opening: np.ndarray
     fluid: dict[str, float]
-    opening_test: dict
+    opening_test: OpeningTest
     data: BenchData
 
     @property
@@ -162,21 +180,21 @@ class CdFit:
 
     def summary(self) -> str:
         """The printed report: coefficients, fit statistics, validity range, opening test."""
-        d = self.to_dict()
-        lo, hi = d["reynolds_range"]
+        d = self.to_record()
+        lo, hi = d.reynolds_range
         lines = [
-            f"Cd calibration from {self.data.source or 'the data'}: {d['n_points']} points, openings "
-            + ", ".join(f"{x:g}" for x in d["openings_mm"])
+            f"Cd calibration from {self.data.source or 'the data'}: {d.n_points} points, openings "
+            + ", ".join(f"{x:g}" for x in d.openings_mm)
             + " mm",
             f"  oil rho {self.fluid['rho']:g} kg/m^3, mu {self.fluid['mu']:g} Pa s; "
             f"d_port {self.fluid['d_port'] * 1e3:g} mm",
             "",
             f"  {'coefficient':12s}{'estimate':>12s}{'std. error':>12s}{'95% interval':>28s}{'Eq. 28':>10s}",
         ]
-        for name, ref in zip(CD_PARAMETER_NAMES, (0.7864, -0.8738, 0.1058, 0.9505), strict=True):
-            par = d["parameters"][name]
-            a, b = par["ci95"]
-            lines.append(f"  {name:12s}{par['value']:12.5f}{par['stderr']:12.5f}   [{a:10.5f}, {b:10.5f}]{ref:10.4f}")
+        for name, ref in zip(CD_PARAMETER_NAMES, eq28_coefficients(), strict=True):
+            par = d.parameters[name]
+            a, b = par.ci95
+            lines.append(f"  {name:12s}{par.value:12.5f}{par.stderr:12.5f}   [{a:10.5f}, {b:10.5f}]{ref:10.4f}")
         lines += [
             "",
             "  correlation: "
@@ -185,26 +203,23 @@ class CdFit:
                 for i in range(4)
                 for j in range(i + 1, 4)
             ),
-            f"  residual std of Cd {d['cd_residual_std']:.4g}; weighted residual std {d['residual_std']:.4g} "
-            f"(reduced chi-square {d['chi2_reduced']:.3g}: "
+            f"  residual std of Cd {d.cd_residual_std:.4g}; weighted residual std {d.residual_std:.4g} "
+            f"(reduced chi-square {d.chi2_reduced:.3g}: "
             + (
                 "the stated uncertainties fit the scatter)"
-                if 0.5 < d["chi2_reduced"] < 2
+                if 0.5 < d.chi2_reduced < 2
                 else "the stated uncertainties do not match the scatter)"
             ),
             f"  valid for Re {lo:.3g} to {hi:.3g} (the data's range; simulations warn outside it)",
-            f"  largest difference from Eq. 28 over that range: {100 * d['max_relative_difference_from_eq28']:.2f} %",
+            f"  largest difference from Eq. 28 over that range: {100 * d.max_relative_difference_from_eq28:.2f} %",
         ]
         t = self.opening_test
-        if t.get("p_value") is None:
-            lines.append(f"  opening dependence: {t.get('reason')}")
+        if t.p_value is None:
+            lines.append(f"  opening dependence: {t.reason}")
         else:
-            verdict = (
-                "Cd depends on the opening" if t["p_value"] < 0.05 else "no evidence that Cd depends on the opening"
-            )
+            verdict = "Cd depends on the opening" if t.p_value < 0.05 else "no evidence that Cd depends on the opening"
             lines.append(
-                f"  opening dependence: F = {t['F']:.3g} on ({t['df'][0]}, {t['df'][1]}) dof, "
-                f"p = {t['p_value']:.3g}: {verdict}"
+                f"  opening dependence: F = {t.F:.3g} on ({t.df[0]}, {t.df[1]}) dof, p = {t.p_value:.3g}: {verdict}"
             )
         lines.append(
             f"  fit {'converged' if self.fit.success else 'DID NOT CONVERGE'} ({self.fit.message}); Jacobian by "
@@ -225,45 +240,50 @@ class CdFit:
             )
         return "\n".join(lines)
 
-    def to_dict(self) -> dict:
-        """The content of ``cd_fit.json``."""
+    def to_record(self) -> CdFitRecord:
+        """``cd_fit.json``'s part: coefficients with 95 % intervals, statistics, opening test, source."""
         ci = self.fit.confidence_interval(0.95)
         lo, hi = self.reynolds_range
-        eq28 = wu_discharge_coefficient(np.linspace(lo, hi, 200), 0.7864, -0.8738, 0.1058, 0.9505)
+        eq28 = wu_discharge_coefficient(np.linspace(lo, hi, 200), *eq28_coefficients())
         ours = wu_model(np.linspace(lo, hi, 200), self.fit.values)
-        return {
-            "parameters": {
-                n: {"value": float(v), "stderr": float(s), "ci95": [float(a), float(b)]}
+        return CdFitRecord(
+            parameters={
+                n: CdCoefficient(float(v), float(s), (float(a), float(b)))
                 for n, v, s, (a, b) in zip(CD_PARAMETER_NAMES, self.fit.values, self.fit.stderr, ci, strict=True)
             },
-            "covariance": self.fit.covariance.tolist(),
-            "correlation": self.fit.correlation.tolist(),
-            "parameter_order": list(CD_PARAMETER_NAMES),
-            "reynolds_range": [lo, hi],
-            "n_points": len(self.data),
-            "openings_mm": sorted({round(float(x) * 1e3, 6) for x in np.unique(self.opening)}),
-            "residual_std": self.fit.residual_std,
-            "cd_residual_std": float(np.std(self.fit.residuals, ddof=len(CD_PARAMETER_NAMES))),
-            "chi2_reduced": self.chi2_reduced,
-            "absolute_sigma": self.fit.absolute_sigma,
-            "opening_dependence_p_value": self.opening_test.get("p_value"),
-            "opening_test": self.opening_test,
-            "max_relative_difference_from_eq28": float(np.max(np.abs(ours / eq28 - 1))),
-            "fluid": self.fluid,
-            "success": self.fit.success,
-            "message": self.fit.message,
-            "jacobian_method": self.fit.jacobian_method,
-            "loss": self.fit.loss,
-            "starts": self.fit.starts,
-            "source": {
-                "file": self.data.source,
-                "sha256": self.data.sha256,
-                "sheet": self.data.sheet,
-                "dropped_rows": list(self.data.dropped),
-            },
-            "duplicate_rows": self.data.duplicate_rows(),
-            "duplicate_rows_dropped": self.data.duplicates_dropped,
-        }
+            covariance=tuple(map(tuple, self.fit.covariance.tolist())),
+            correlation=tuple(map(tuple, self.fit.correlation.tolist())),
+            parameter_order=CD_PARAMETER_NAMES,
+            reynolds_range=(lo, hi),
+            n_points=len(self.data),
+            openings_mm=tuple(sorted({round(float(x) * 1e3, 6) for x in np.unique(self.opening)})),
+            residual_std=self.fit.residual_std,
+            cd_residual_std=float(np.std(self.fit.residuals, ddof=len(CD_PARAMETER_NAMES))),
+            chi2_reduced=self.chi2_reduced,
+            absolute_sigma=self.fit.absolute_sigma,
+            opening_dependence_p_value=self.opening_test.p_value,
+            opening_test=self.opening_test,
+            max_relative_difference_from_eq28=float(np.max(np.abs(ours / eq28 - 1))),
+            fluid=self.fluid,
+            success=self.fit.success,
+            message=self.fit.message,
+            jacobian_method=self.fit.jacobian_method,
+            loss=self.fit.loss,
+            starts=self.fit.starts,
+            source=CdSource(self.data.source, self.data.sha256, self.data.sheet, tuple(self.data.dropped)),
+            duplicate_rows=tuple(self.data.duplicate_rows()),
+            duplicate_rows_dropped=self.data.duplicates_dropped,
+        )
+
+    #: the notebook's table (:class:`checkvalve.display.HtmlDisplay`): rows read from ``to_dict()``
+    _display_keys = (
+        *((n, f"parameters.{n}.value", "-", f"parameters.{n}.stderr") for n in CD_PARAMETER_NAMES),
+        ("Re, lowest of the data", "reynolds_range.0", "-"),
+        ("Re, highest of the data", "reynolds_range.1", "-"),
+        ("reduced chi-square", "chi2_reduced", "-"),
+        ("converged", "success", ""),
+    )
+    plot = figure_method("checkvalve.report.cd", {"fit": "cd_fit_figure", "residuals": "cd_residuals_figure"})
 
 
 def _residual_sigma(cd, re, Q, dP, sQ, sdP, p):
@@ -373,9 +393,42 @@ def fit_discharge_coefficient(
 ) -> CdFit:
     """Fit Eq. (27) to flow-bench data (see the module docstring for the method).
 
-    Raises :class:`DatasetError` if the data cannot determine the four coefficients (fewer than six
-    points, or all at one Reynolds number) and :class:`EstimationError` if the fit cannot be set up.
     A fit that runs but does not converge is returned with ``fit.success = False``.
+
+    Parameters
+    ----------
+    data : BenchData
+        The flow-bench points in SI: opening [m], flow rate [m^3/s], pressure drop [Pa] and their
+        standard uncertainties.
+    pset : ParameterSet
+        Gives the oil density ``fluid.rho`` [kg/m^3], viscosity ``fluid.mu`` [Pa s] and the port
+        diameter ``disc.d_port`` [m] of Eqs. (22), (25) and (26).
+    loss : str
+        ``"linear"`` (least squares), or the robust ``"soft_l1"`` or ``"huber"``.
+    starts : int
+        Starting points of the first weighting pass (the projection start and a spread); the later
+        passes start from the previous solution.
+    absolute_sigma : bool
+        Take the effective-variance sigmas [-] as absolute (covariance not scaled by the reduced
+        chi-square).
+
+    Returns
+    -------
+    CdFit
+        The fit of ``(Cd_inf, A, B, C)`` [-] with ``B < C``, the per-point Re, Cd and sigma [-], and
+        the F-test of a dependence on the opening.
+
+    Raises
+    ------
+    DatasetError
+        The data cannot determine the four coefficients (fewer than six points, or all at one
+        Reynolds number).
+    EstimationError
+        The fit cannot be set up (no starting values, or the least-squares problem is invalid).
+
+    References
+    ----------
+    Eqs. (25)-(28) of the seed paper; the correlation of Wu, Burton and Schoenau (2002).
     """
     n_p = len(CD_PARAMETER_NAMES)
     where = data.source or "the data"
@@ -439,30 +492,30 @@ class _Progress:
             )
 
 
-def _opening_test(re, cd, sigma, opening, pooled: FitResult, loss, absolute_sigma) -> dict:
+def _opening_test(re, cd, sigma, opening, pooled: FitResult, loss, absolute_sigma) -> OpeningTest:
     """F-test of the pooled fit against separate fits per opening (nested models)."""
     groups = opening_groups(opening)
     n_p = len(CD_PARAMETER_NAMES)
     usable = [g for g in groups if g.size > n_p and np.ptp(re[g]) > 0]
     if len(groups) < 2 or len(usable) < len(groups):
         reason = "only one opening" if len(groups) < 2 else f"an opening has {n_p} points or fewer"
-        return {"p_value": None, "reason": f"not tested: {reason}", "openings": len(groups)}
+        return OpeningTest(p_value=None, reason=f"not tested: {reason}", openings=len(groups))
     rss_sep = 0.0
     per_opening = []
     for g in groups:
         r, _ = _fit(re[g], cd[g], sigma[g], pooled.values, loss, 1, absolute_sigma)
         rss_sep += min(r.rss, float(np.sum(((cd[g] - wu_model(re[g], pooled.values)) / sigma[g]) ** 2)))
-        per_opening.append({"opening_mm": float(opening[g[0]] * 1e3), "n_points": int(g.size), "rss": r.rss})
+        per_opening.append(OpeningFit(float(opening[g[0]] * 1e3), int(g.size), r.rss))
     df1 = n_p * (len(groups) - 1)
     df2 = re.size - n_p * len(groups)
     F = max((pooled.rss - rss_sep) / df1, 0.0) / (rss_sep / df2) if df2 > 0 and rss_sep > 0 else math.inf
     p = float(stats.f.sf(F, df1, df2)) if math.isfinite(F) else 0.0
-    return {
-        "p_value": p,
-        "F": F,
-        "df": [df1, df2],
-        "rss_pooled": pooled.rss,
-        "rss_separate": rss_sep,
-        "openings": len(groups),
-        "per_opening": per_opening,
-    }
+    return OpeningTest(
+        p,
+        F=F,
+        df=(df1, df2),
+        rss_pooled=pooled.rss,
+        rss_separate=rss_sep,
+        openings=len(groups),
+        per_opening=tuple(per_opening),
+    )

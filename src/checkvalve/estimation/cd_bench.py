@@ -12,9 +12,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
+from checkvalve.errors import DatasetError
 from checkvalve.io.output import file_sha256
-from checkvalve.io.tables import Column, duplicate_rows, read_table
+from checkvalve.io.tables import Column, duplicate_rows, read_table, table_from_frame
 
 __all__ = ["BENCH_COLUMNS", "DUPLICATE_KEY", "BenchUncertainty", "BenchData", "load_bench_data"]
 
@@ -40,6 +42,21 @@ class BenchUncertainty:
 
     ``sigma = relative * reading + offset``: the gear flow meter 0.5 % of reading + 0.005 L/min,
     the differential pressure 0.25 % of reading + 0.1 kPa. Used where a row has no sigma column.
+
+    Parameters
+    ----------
+    flow_relative : float, optional
+        Flow meter's relative part [1] (default 0.005, 0.5 % of reading).
+    flow_offset : float, optional
+        Flow meter's constant part [m^3/s] (default 0.005 L/min).
+    dp_relative : float, optional
+        Differential pressure transducer's relative part [1] (default 0.0025).
+    dp_offset : float, optional
+        Differential pressure transducer's constant part [Pa] (default 100 Pa).
+
+    References
+    ----------
+    JCGM 100:2008 (GUM), 4.3 (a type B standard uncertainty from the instrument's specification).
     """
 
     flow_relative: float = 0.005
@@ -48,15 +65,73 @@ class BenchUncertainty:
     dp_offset: float = 100.0  # Pa
 
     def flow(self, Q):
+        """Standard uncertainty of a flow reading, ``flow_relative * Q + flow_offset``.
+
+        Parameters
+        ----------
+        Q : float or numpy.ndarray
+            Flow rate readings [m^3/s].
+
+        Returns
+        -------
+        float or numpy.ndarray
+            One standard deviation per reading [m^3/s], of the shape of ``Q``.
+        """
         return self.flow_relative * Q + self.flow_offset
 
     def pressure_drop(self, dP):
+        """Standard uncertainty of a pressure-drop reading, ``dp_relative * dP + dp_offset``.
+
+        Parameters
+        ----------
+        dP : float or numpy.ndarray
+            Pressure drop readings [Pa].
+
+        Returns
+        -------
+        float or numpy.ndarray
+            One standard deviation per reading [Pa], of the shape of ``dP``.
+        """
         return self.dp_relative * dP + self.dp_offset
 
 
 @dataclass(frozen=True)
 class BenchData:
-    """Flow-bench points in SI with their uncertainties."""
+    """Flow-bench points in SI with their uncertainties.
+
+    Parameters
+    ----------
+    opening : numpy.ndarray
+        Valve opening of each point [m], shape ``(n,)``.
+    flow_rate : numpy.ndarray
+        Flow rate [m^3/s], shape ``(n,)``.
+    pressure_drop : numpy.ndarray
+        Pressure drop across the valve [Pa], shape ``(n,)``.
+    flow_sigma : numpy.ndarray
+        Standard uncertainty of ``flow_rate`` [m^3/s], shape ``(n,)``: the file's column, else
+        :meth:`BenchUncertainty.flow`.
+    dp_sigma : numpy.ndarray
+        Standard uncertainty of ``pressure_drop`` [Pa], shape ``(n,)``: the file's column, else
+        :meth:`BenchUncertainty.pressure_drop`.
+    runs : tuple of str, optional
+        The ``run`` label of each point, if the file has the column; else empty.
+    temperature : numpy.ndarray or None, optional
+        Oil temperature [K], shape ``(n,)``, if the file has the column.
+    source : str, optional
+        The file read.
+    sha256 : str, optional
+        SHA-256 of the file's bytes (hex).
+    dropped : tuple of str, optional
+        One message per row left out by ``drop_invalid``.
+    lines : numpy.ndarray, optional
+        Line (or sheet row) number of each point, shape ``(n,)``, int.
+    sheet : str or None, optional
+        The workbook sheet read (None for a text file: ``lines`` are then line numbers, else sheet rows).
+    duplicates : tuple of (int, int), optional
+        ``(line, first_line)`` of each row that repeats an earlier row's opening, flow and pressure drop.
+    duplicates_dropped : bool, optional
+        Whether those repeats were left out (``drop_duplicates``) or are in the data (and the fit).
+    """
 
     opening: np.ndarray
     flow_rate: np.ndarray
@@ -80,13 +155,19 @@ class BenchData:
         return int(self.flow_rate.size)
 
     def duplicate_rows(self) -> list[dict]:
-        """The repeated rows for ``cd_fit.json``: ``{"line": 12, "same_as": 5}`` (``"row"`` in a workbook)."""
+        """The repeated rows for ``cd_fit.json``: ``{"line": 12, "same_as": 5}`` (``"row"`` in a workbook).
+
+        Returns
+        -------
+        list of dict
+            One ``{"line" | "row": int, "same_as": int}`` per entry of ``duplicates``, in file order.
+        """
         key = "line" if self.sheet is None else "row"
         return [{key: int(a), "same_as": int(b)} for a, b in self.duplicates]
 
 
 def load_bench_data(
-    path: str | Path,
+    path: str | Path | pd.DataFrame,
     mapping: dict[str, str] | None = None,
     drop_invalid: bool = False,
     uncertainty: BenchUncertainty | None = None,
@@ -98,32 +179,50 @@ def load_bench_data(
 
     Parameters
     ----------
-    path
-        CSV/TXT, ``.xlsx`` or ``.ods``.
-    mapping
+    path : str, pathlib.Path or pandas.DataFrame
+        CSV/TXT, ``.xlsx`` or ``.ods``; or a pandas DataFrame whose column labels are the header cells
+        (:func:`checkvalve.io.tables.table_from_frame`: the same checks, rows numbered from 0, source
+        ``"DataFrame"`` and no hash).
+    mapping : dict of str to str or None, optional
         Schema name -> the file's column name (``--columns``).
-    drop_invalid
+    drop_invalid : bool, optional
         Drop rows with non-finite or non-positive values (listed in ``dropped``) instead of failing.
-    uncertainty
-        The reading-based sigma where the file has no sigma columns.
-    sheet
-        The workbook sheet (default: the first with the bench columns).
-    drop_duplicates
+    uncertainty : BenchUncertainty or None, optional
+        The reading-based sigma where the file has no sigma columns (default ``BenchUncertainty()``).
+    sheet : str or None, optional
+        The workbook sheet (default: the first with the bench columns); an error for a DataFrame.
+    drop_duplicates : bool, optional
         Leave out rows that repeat an earlier row's opening, flow rate and pressure drop. Either way
         they are listed in ``duplicates`` and logged as a warning: kept, they weigh twice in the fit.
 
     Returns
     -------
     BenchData
+        The points in SI, their sigma (the file's columns, else ``uncertainty``), the file's hash, the
+        rows dropped and the repeated rows.
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        As :func:`checkvalve.io.tables.read_table`: a missing, malformed or wrongly-united column, a
+        cell that is not a number, a non-finite or non-positive value (unless ``drop_invalid``), no
+        valid row.
     """
-    t = read_table(path, BENCH_COLUMNS, mapping, drop_invalid, sheet=sheet)
+    if isinstance(path, pd.DataFrame):
+        if sheet is not None:
+            raise DatasetError(f"DataFrame: --sheet {sheet!r} applies to .xlsx and .ods workbooks, not to a DataFrame")
+        t = table_from_frame(path, BENCH_COLUMNS, mapping, drop_invalid)
+        source, sha256 = str(t.path), ""
+    else:
+        t = read_table(path, BENCH_COLUMNS, mapping, drop_invalid, sheet=sheet)
+        source, sha256 = str(path), file_sha256(path)
     repeats = duplicate_rows(t, DUPLICATE_KEY)
     keep = np.ones(len(t), dtype=bool)
     if repeats:
         first_line, first_of = repeats[0]
         logger.warning(
             "%s: %d row(s) repeat an earlier row's opening, flow rate and pressure drop (first: %s repeats %s); %s",
-            path,
+            source,
             len(repeats),
             t.where(first_line),
             t.where(first_of),
@@ -145,8 +244,8 @@ def load_bench_data(
         dp_sigma=data.get("pressure_drop_sigma", u.pressure_drop(dP)),
         runs=tuple(r for r, k in zip(runs, keep, strict=True) if k) if drop_duplicates and runs else tuple(runs),
         temperature=data.get("temperature"),
-        source=str(path),
-        sha256=file_sha256(path),
+        source=source,
+        sha256=sha256,
         dropped=t.dropped,
         lines=t.lines[keep],
         sheet=t.sheet,

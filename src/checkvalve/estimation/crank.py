@@ -23,7 +23,21 @@ __all__ = ["CrankFit", "fit_crank"]
 
 @dataclass(frozen=True)
 class CrankFit:
-    """Speed, phase and residual of the crank fit; ``angle(t)`` gives the crank angle from TDC."""
+    """Speed, phase and residual of the crank fit; ``angle(t)`` gives the crank angle from TDC.
+
+    Parameters
+    ----------
+    omega : float
+        Crank speed [rad/s].
+    phase : float
+        Crank angle at ``t = 0`` [rad], in ``[0, 2 pi)``.
+    offset : float
+        LVDT reading at top dead centre [m] (``s_0``).
+    residual_rms : float
+        Root mean square of the fit's residuals [m].
+    omega_stderr : float
+        Standard error of ``omega`` [rad/s].
+    """
 
     omega: float  # rad/s
     phase: float  # rad, crank angle at t = 0, in [0, 2 pi)
@@ -33,25 +47,83 @@ class CrankFit:
 
     @property
     def rpm(self) -> float:
+        """Crank speed [rpm], ``60 omega / (2 pi)``."""
         return self.omega * 60.0 / (2.0 * math.pi)
 
     @property
     def period(self) -> float:
+        """One revolution [s], ``2 pi / omega``."""
         return 2.0 * math.pi / self.omega
 
     def angle(self, t) -> np.ndarray:
-        """Crank angle from top dead centre [rad], unwrapped (grows by 2 pi per revolution)."""
+        """Crank angle from top dead centre [rad], unwrapped (grows by 2 pi per revolution).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s], on the record's time axis.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``omega t + phase`` [rad], of the shape of ``t``.
+        """
         return self.omega * np.asarray(t) + self.phase
 
     def tdc_times(self, t0: float, t1: float) -> np.ndarray:
-        """Times of top dead centre within [t0, t1]."""
+        """Times of top dead centre within [t0, t1].
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The interval [s], ``t0 <= t1``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The times [s] where the crank angle is a whole number of revolutions, increasing (empty if
+            none lies in the interval).
+        """
         k0 = math.ceil((self.omega * t0 + self.phase) / (2 * math.pi) - 1e-12)
         k1 = math.floor((self.omega * t1 + self.phase) / (2 * math.pi) + 1e-12)
         return (2 * math.pi * np.arange(k0, k1 + 1) - self.phase) / self.omega
 
 
 def fit_crank(time: np.ndarray, piston: np.ndarray, r: float, l: float, rpm_hint: float | None, where: str) -> CrankFit:
-    """Fit the crank kinematics to a piston-position record (see the module docstring)."""
+    """Fit the crank kinematics to a piston-position record (see the module docstring).
+
+    Parameters
+    ----------
+    time : numpy.ndarray
+        Sample times [s], shape ``(n,)``, evenly sampled if ``rpm_hint`` is not given (the spectrum).
+    piston : numpy.ndarray
+        Piston position [m] (LVDT), shape ``(n,)``, finite.
+    r : float
+        Crank radius [m].
+    l : float
+        Connecting-rod length [m].
+    rpm_hint : float or None
+        Starting speed [rpm] (the file's ``pump_speed_rpm``); None or not positive: the dominant
+        frequency of the record.
+    where : str
+        The file, for messages.
+
+    Returns
+    -------
+    CrankFit
+        Speed [rad/s], phase at ``t = 0`` [rad], LVDT zero [m], residual RMS [m] and the speed's
+        standard error.
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If the record spans less than the crank radius (not a piston stroke), or the fit does not
+        converge.
+
+    References
+    ----------
+    Eq. (3) of the seed paper: the piston travel ``s(theta)`` fitted.
+    """
     t = np.asarray(time, dtype=float)
     s = np.asarray(piston, dtype=float)
     if np.ptp(s) < r:  # the stroke is 2 r

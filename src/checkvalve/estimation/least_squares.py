@@ -27,12 +27,12 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
+from checkvalve.choices import LOSSES
 from checkvalve.derivatives import ModelEvaluator, _agrees, _central, build_evaluator
 from checkvalve.estimation.result import FitResult
 
 __all__ = ["fit_curve", "LOSSES", "spread_starts"]
 
-LOSSES = ("linear", "soft_l1", "huber")
 _POLISH_STEPS = 20
 #: relative rise of the cost within its rounding error, accepted in the polish while the steps shrink
 _COST_ROUNDING = 1e-13
@@ -81,6 +81,30 @@ def spread_starts(p0: np.ndarray, lo: np.ndarray, hi: np.ndarray, count: int, rn
     Within finite bounds the spread is uniform (log-uniform where both bounds are positive and span
     more than a decade); otherwise each parameter is ``p0`` times a factor between 1/10 and 10
     (``p0 = 0``: uniform in [-1, 1]), clipped to the bounds.
+
+    Parameters
+    ----------
+    p0 : numpy.ndarray
+        The first starting point, shape ``(k,)``.
+    lo, hi : numpy.ndarray
+        Lower and upper bounds, shape ``(k,)`` (``-inf`` / ``inf`` for none); the spread lies strictly
+        inside them.
+    count : int
+        Number of starting points, ``p0`` included (>= 1).
+    rng : numpy.random.Generator
+        The random source of the Latin hypercube (the same state gives the same points).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(count, k)``: ``p0`` in row 0, then ``count - 1`` points with one sample per stratum of
+        each coordinate.
+
+    References
+    ----------
+    M. D. McKay, R. J. Beckman, W. J. Conover, "A comparison of three methods for selecting values of
+    input variables in the analysis of output from a computer code", Technometrics 21 (1979) 239-245
+    (Latin hypercube sampling).
     """
     k = p0.size
     u = (np.argsort(rng.random((count - 1, k)), axis=0) + rng.random((count - 1, k))) / max(count - 1, 1)
@@ -185,37 +209,70 @@ def fit_curve(
 
     Parameters
     ----------
-    model : ``model(x, p) -> array of len(y)``, written with numpy functions (see
+    model : callable
+        ``model(x, p) -> array of len(y)``, written with numpy functions (see
         :mod:`checkvalve.derivatives` for how its Jacobian is obtained).
-    x : data, 1-D, or 2-D with one row per point and one column per predictor.
-    y : observations, 1-D.
-    p0 : starting values.
-    bounds : ``(lower, upper)``, scalars or one per parameter (``np.inf`` for none).
-    sigma : standard deviation (or relative weight) of each observation; scalar or one per point.
-    absolute_sigma : if True, ``sigma`` are absolute standard deviations and the covariance is not
+    x : array_like
+        Data, shape ``(n,)``, or ``(n, m)`` with one row per point and one column per predictor.
+    y : array_like
+        Observations, shape ``(n,)``, in the units of the model's output.
+    p0 : array_like
+        Starting values, shape ``(k,)`` with ``k <= n``.
+    bounds : tuple, optional
+        ``(lower, upper)``, scalars or one per parameter (``np.inf`` for none); ``p0`` must lie within.
+    sigma : float or array_like, optional
+        Standard deviation (or relative weight) of each observation [units of ``y``]; scalar or shape
+        ``(n,)``, positive. Default: 1 for every point.
+    absolute_sigma : bool, optional
+        If True, ``sigma`` are absolute standard deviations and the covariance is not
         rescaled; if False (default), only their ratios matter and the covariance is scaled by the
         reduced chi-square ``rss / dof``, as if the noise level were estimated from the residuals.
-    loss : ``"linear"`` (least squares), or the robust ``"soft_l1"`` or ``"huber"`` (for outliers),
-        with residual scale ``f_scale`` (in units of the weighted residual).
-    names : parameter names (default ``p0, p1, ...``).
-    starts : number of starting points (``p0`` and a spread, :func:`spread_starts`); the lowest cost wins.
-    start_box : ``(lower, upper)`` box the spread of starting points is drawn from (default: the
+    loss : str, optional
+        ``"linear"`` (least squares), or the robust ``"soft_l1"`` or ``"huber"`` (for outliers),
+        with residual scale ``f_scale``.
+    f_scale : float, optional
+        The robust loss's residual scale, in units of the weighted residual (default 1; unused with
+        the linear loss).
+    names : sequence of str, optional
+        Parameter names, ``k`` of them (default ``p0, p1, ...``).
+    starts : int, optional
+        Number of starting points (``p0`` and a spread, :func:`spread_starts`); the lowest cost wins.
+    start_box : tuple, optional
+        ``(lower, upper)`` box the spread of starting points is drawn from (default: the
         bounds where finite, else ``p0`` times 1/10 to 10).
-    seed : seed of the spread (the same seed gives the same result).
-    jacobian : force ``"casadi"``, ``"complex_step"`` or ``"finite_difference"``.
-    max_nfev : evaluation limit per run (default ``300 * (len(p0) + 1)``).
-    model_jacobian : ``model_jacobian(x, p) -> array (len(y), len(p))``, the model's Jacobian in closed
+    seed : int or None, optional
+        Seed of the spread (the same seed gives the same result).
+    jacobian : str, optional
+        Force ``"casadi"``, ``"complex_step"`` or ``"finite_difference"``.
+    max_nfev : int, optional
+        Evaluation limit per run (default ``300 * (len(p0) + 1)``).
+    model_jacobian : callable, optional
+        ``model_jacobian(x, p) -> array (len(y), len(p))``, the model's Jacobian in closed
         form (vectorised): used instead of tracing (``jacobian_method = "analytic"``) once it agrees with
         central differences at ``p0``. For large data, where evaluating a traced graph is slow.
 
     Returns
     -------
-    FitResult. A fit that does not converge has ``success = False`` and says why in ``message``.
+    FitResult
+        Estimates, standard errors, covariance ``s^2 (J^T J)^-1`` and correlation, unweighted residuals,
+        weighted ``rss``, ``dof = n - k``, evaluations and the Jacobian method. A fit that does not
+        converge has ``success = False`` and says why in ``message``.
 
     Raises
     ------
-    ValueError for inputs of the wrong shape, non-finite data, non-positive sigma, inconsistent
-    bounds, an unknown loss, or a model that cannot be evaluated at ``p0``.
+    ValueError
+        For inputs of the wrong shape, non-finite data, non-positive sigma, inconsistent
+        bounds, ``p0`` outside them, fewer points than parameters, an unknown loss or Jacobian method,
+        ``starts < 1``, a ``model_jacobian`` that disagrees with central differences, or a model that
+        cannot be evaluated at ``p0``.
+
+    References
+    ----------
+    J. J. Moré, "The Levenberg-Marquardt algorithm: implementation and theory", Lecture Notes in
+    Mathematics 630 (1978) 105-116 (MINPACK ``lm``); M. A. Branch, T. F. Coleman, Y. Li, "A subspace,
+    interior, and conjugate gradient method for large-scale bound-constrained minimization problems",
+    SIAM J. Sci. Comput. 21 (1999) 1-23 (``trf``); JCGM 100:2008 (GUM), H.3 (the covariance of
+    least-squares estimates).
     """
     x, y, p0, s, lo, hi, names = _check_inputs(x, y, p0, sigma, bounds, names)
     if loss not in LOSSES:

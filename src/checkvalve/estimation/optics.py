@@ -24,8 +24,17 @@ import numpy as np
 
 from checkvalve import units
 from checkvalve.errors import DatasetError
+from checkvalve.estimation.optics_result import (
+    LtsCalibration,
+    LtsInput,
+    LtsRecord,
+    MonteCarloRecord,
+    RefractiveRecord,
+    budgets,
+)
 from checkvalve.io.uncertain_toml import read_toml_document, table, uncertain_entry
 from checkvalve.physics import optics
+from checkvalve.schemas import Recorded
 from checkvalve.uncertainty import UncertainInput, UncertainValue, propagate
 
 __all__ = [
@@ -39,8 +48,6 @@ __all__ = [
     "calibrate_lts",
     "lts_scale_factor",
     "lts_voltages",
-    "positions_from_voltages",
-    "load_lts_manifolds",
 ]
 
 _MM = "mm"
@@ -78,7 +85,26 @@ def _optional_number(node: dict, key: str, full: str, where: str) -> float | Non
 
 
 def load_refractive_experiment(path: str | Path) -> list[MaterialSample]:
-    """Read a refractive-index experiment (the paper's Table 2): ``[sensor]`` and ``[materials.NAME]``."""
+    """Read a refractive-index experiment (the paper's Table 2): ``[sensor]`` and ``[materials.NAME]``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The experiment TOML: ``[sensor]`` C1, C2, standoff [length, with units] and n_air [-]; per
+        material its ``air_gap`` and ``thickness`` [length], optionally ``literature_n`` [-] and the
+        paper's values (``paper_n``, ``paper_u_eq31_percent``, ``paper_error_percent``).
+
+    Returns
+    -------
+    list of MaterialSample
+        One per material, in file order, with the inputs C1, C2, L_s, n_a, t_a, t_m [SI].
+
+    Raises
+    ------
+    DatasetError
+        The file is unreadable, a key is missing or not a number, there is no material, or a
+        material's geometry has no physical solution.
+    """
     where = str(path)
     doc = read_toml_document(path)
     sensor = _sensor_inputs(doc, where)
@@ -118,7 +144,11 @@ def _index(C1, C2, L_s, n_a, t_a, t_m):
 
 
 @dataclass(frozen=True)
-class RefractiveResult:
+class RefractiveResult(Recorded):
+    """A material's refractive index (Eq. 30) three ways; ``to_record()`` is its entry in ``refractive.json``."""
+
+    record_type = RefractiveRecord
+
     sample: MaterialSample
     eq31: UncertainValue
     gum: UncertainValue
@@ -134,47 +164,20 @@ class RefractiveResult:
         lit = self.sample.literature_n
         return None if lit is None else 100.0 * abs(self.n - lit) / lit
 
-    def to_dict(self) -> dict:
-        mc = self.monte_carlo
-        return {
-            "n": self.n,
-            "u_eq31": float(self.eq31.uncertainty),
-            "u_eq31_percent": 100.0 * float(self.eq31.relative),
-            "u_gum": float(self.gum.uncertainty),
-            "u_gum_percent": 100.0 * float(self.gum.relative),
-            "monte_carlo": _mc_dict(mc),
-            "budget": _budgets(self.eq31, self.gum, mc),
-            "literature_n": self.sample.literature_n,
-            "error_percent": self.error_percent,
-            "paper": self.sample.paper,
-        }
-
-
-def _mc_dict(mc: UncertainValue) -> dict:
-    return {
-        "mean": float(mc.value),
-        "std": float(mc.uncertainty),
-        "std_percent": 100.0 * float(mc.relative),
-        "ci95": [float(mc.interval[0]), float(mc.interval[1])],
-        "trials": mc.trials,
-        "adaptive_converged": mc.converged,
-        "gum_validated": mc.gum_validation["validated"],
-        "gum_validation": {k: float(v) if isinstance(v, float) else v for k, v in mc.gum_validation.items()},
-    }
-
-
-def _budgets(*results: UncertainValue) -> dict:
-    return {
-        r.method: {
-            e.name: {
-                "sensitivity": float(e.sensitivity),
-                "contribution": float(e.contribution),
-                "share": float(e.share),
-            }
-            for e in r.budget
-        }
-        for r in results
-    }
+    def to_record(self) -> RefractiveRecord:
+        """The material's entry in ``refractive.json``: n, its three uncertainties [-] and budgets."""
+        return RefractiveRecord(
+            n=self.n,
+            u_eq31=float(self.eq31.uncertainty),
+            u_eq31_percent=100.0 * float(self.eq31.relative),
+            u_gum=float(self.gum.uncertainty),
+            u_gum_percent=100.0 * float(self.gum.relative),
+            monte_carlo=MonteCarloRecord.of(self.monte_carlo),
+            budget=budgets(self.eq31, self.gum, self.monte_carlo),
+            literature_n=self.sample.literature_n,
+            error_percent=self.error_percent,
+            paper=self.sample.paper,
+        )
 
 
 def _three_ways(f, inputs, trials, seed) -> tuple[UncertainValue, UncertainValue, UncertainValue]:
@@ -188,7 +191,26 @@ def _three_ways(f, inputs, trials, seed) -> tuple[UncertainValue, UncertainValue
 def calibrate_refractive_indices(
     samples: list[MaterialSample], trials: int | None = None, seed: int = 0
 ) -> list[RefractiveResult]:
-    """Eq. (30) per material with its Eq. (31), GUM and Monte Carlo uncertainties."""
+    """Eq. (30) per material with its Eq. (31), GUM and Monte Carlo uncertainties.
+
+    Parameters
+    ----------
+    samples : list of MaterialSample
+        The materials, as :func:`load_refractive_experiment` reads them.
+    trials : int, optional
+        Monte Carlo trials; by default adaptive (JCGM 101 7.9).
+    seed : int
+        Seed of the Monte Carlo random generator (the same for every material).
+
+    Returns
+    -------
+    list of RefractiveResult
+        One per sample, in order: the index [-] by the Eq. (31) bound, GUM and Monte Carlo.
+
+    References
+    ----------
+    Eqs. (29)-(31) of the seed paper.
+    """
     return [RefractiveResult(s, *_three_ways(_index, s.inputs, trials, seed)) for s in samples]
 
 
@@ -206,6 +228,7 @@ class LtsManifold:
     paper: dict = field(default_factory=dict)
 
     def nominal(self) -> dict[str, float]:
+        """The nominal value of each geometry input [SI] by name (C1, C2, L_s, n_a, n_o, n_p, t_a, t_p, C_app)."""
         return {i.name: i.value for i in self.inputs}
 
 
@@ -235,6 +258,29 @@ def load_lts_geometry(path: str | Path, indices: str | Path | None = None) -> tu
     With ``indices`` (a ``refractive.json``), n_oil and n_pmma come from it: by default from its
     ``hydraulic_oil`` and ``acrylic`` materials (``[indices] from_refractive = { n_oil = ..., n_pmma = ... }``
     names others).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The geometry TOML: ``[sensor]`` (C1, C2, standoff, apparent_scale_factor), ``[indices]``,
+        ``[manifolds.NAME]`` (air_gap, window) and ``[calibration.displacement]`` (start, stop, points,
+        unit), lengths with their units.
+    indices : str or pathlib.Path, optional
+        A ``refractive.json`` whose measured n_oil and n_pmma replace the ones of ``[indices]`` (value,
+        Eq. (31) bound as tolerance, GUM standard uncertainty).
+
+    Returns
+    -------
+    manifolds : list of LtsManifold
+        One per manifold, inputs in SI (lengths [m], indices [-], C_app [m/V]).
+    displacements : numpy.ndarray
+        The calibration grid of actual displacements [m], at least 3 points.
+
+    Raises
+    ------
+    DatasetError
+        A key is missing or invalid, the displacement unit is not a length, there is no manifold, a
+        material of ``indices`` is absent, or a manifold's geometry has no physical solution.
     """
     where = str(path)
     doc = read_toml_document(path)
@@ -302,6 +348,28 @@ def lts_voltages(x_act, C1, C2, L_s, n_a, n_o, n_p, t_a, t_p, C_app):
     """Sensor voltage for actual displacements ``x_act``: Eqs. (36)-(40), with t_o from Eq. (37).
 
     Inputs broadcast: scalars, or arrays of trials (then the result has shape ``trials x len(x_act)``).
+
+    Parameters
+    ----------
+    x_act : array_like
+        Actual displacements of the disc from the reference position [m].
+    C1, C2, L_s : float or numpy.ndarray
+        Geometric constants and standoff of the LTS [m].
+    n_a, n_o, n_p : float or numpy.ndarray
+        Refractive indices of air, oil and PMMA [-].
+    t_a, t_p : float or numpy.ndarray
+        Air gap and PMMA window thickness [m].
+    C_app : float or numpy.ndarray
+        Apparent (in-air) scale factor of the sensor [m/V].
+
+    Returns
+    -------
+    numpy.ndarray
+        Voltage changes [V], shape ``(len(x_act),)`` or ``(trials, len(x_act))``.
+
+    References
+    ----------
+    Eqs. (36)-(40) of the seed paper.
     """
     args = [np.asarray(a)[..., None] for a in (C1, C2, L_s, n_a, n_p, n_o, t_a, t_p)]
     s2 = optics.displaced_ray_sine(np.asarray(x_act), *args)  # Eq. (38)
@@ -318,7 +386,24 @@ def _line(V, x):
 
 
 def lts_scale_factor(x_act: np.ndarray):
-    """``f(C1, C2, L_s, n_a, n_o, n_p, t_a, t_p, C_app) -> C_act`` [m/V] for the calibration grid ``x_act``."""
+    """``f(C1, C2, L_s, n_a, n_o, n_p, t_a, t_p, C_app) -> C_act`` [m/V] for the calibration grid ``x_act``.
+
+    Parameters
+    ----------
+    x_act : numpy.ndarray
+        The calibration grid of actual displacements [m].
+
+    Returns
+    -------
+    callable
+        ``scale_factor(C1, C2, L_s, n_a, n_o, n_p, t_a, t_p, C_app)``: the slope [m/V] of the
+        least-squares line of ``x_act`` against the voltages of :func:`lts_voltages`, for
+        :func:`checkvalve.uncertainty.propagate` (inputs may be arrays of trials).
+
+    References
+    ----------
+    Eq. (41) of the seed paper.
+    """
 
     def scale_factor(C1, C2, L_s, n_a, n_o, n_p, t_a, t_p, C_app):
         V = lts_voltages(x_act, C1, C2, L_s, n_a, n_o, n_p, t_a, t_p, C_app)
@@ -328,7 +413,11 @@ def lts_scale_factor(x_act: np.ndarray):
 
 
 @dataclass(frozen=True)
-class LtsResult:
+class LtsResult(Recorded):
+    """A manifold's actual scale factor (Eqs. 32-41) [m/V]; ``to_record()`` is its entry in ``lts.json``."""
+
+    record_type = LtsRecord
+
     manifold: LtsManifold
     displacements: np.ndarray
     voltages: np.ndarray
@@ -344,33 +433,52 @@ class LtsResult:
         """Largest deviation of the calibration points from the fitted line [m]."""
         return float(np.max(np.abs(self.displacements - (self.intercept + self.scale_factor * self.voltages))))
 
-    def to_dict(self) -> dict:
-        mc = _mc_dict(self.monte_carlo)
+    def to_record(self) -> LtsRecord:
+        """The manifold's entry in ``lts.json``: lengths in mm, scale factors in mm/V, linearity in um."""
         mm = 1e3  # m/V -> mm/V
-        return {
-            "scale_factor_mm_per_v": self.scale_factor * mm,
-            "intercept_mm": self.intercept * mm,
-            "u_eq31_mm_per_v": float(self.eq31.uncertainty) * mm,
-            "u_eq31_percent": 100.0 * float(self.eq31.relative),
-            "u_gum_mm_per_v": float(self.gum.uncertainty) * mm,
-            "u_gum_percent": 100.0 * float(self.gum.relative),
-            "monte_carlo": {**mc, "mean": mc["mean"] * mm, "std": mc["std"] * mm, "ci95": [v * mm for v in mc["ci95"]]},
-            "linearity_um": self.linearity * 1e6,
-            "oil_gap_mm": self.oil_gap * mm,
-            "calibration": {"displacement_mm": (self.displacements * mm).tolist(), "voltage_v": self.voltages.tolist()},
-            "budget": _budgets(self.eq31, self.gum, self.monte_carlo),
-            "inputs": {
-                i.name: {"value": i.value, "tolerance": i.tolerance, "std": i.standard_uncertainty}
-                for i in self.manifold.inputs
-            },
-            "paper": self.manifold.paper,
-        }
+        return LtsRecord(
+            scale_factor_mm_per_v=self.scale_factor * mm,
+            intercept_mm=self.intercept * mm,
+            u_eq31_mm_per_v=float(self.eq31.uncertainty) * mm,
+            u_eq31_percent=100.0 * float(self.eq31.relative),
+            u_gum_mm_per_v=float(self.gum.uncertainty) * mm,
+            u_gum_percent=100.0 * float(self.gum.relative),
+            monte_carlo=MonteCarloRecord.of(self.monte_carlo, mm),
+            linearity_um=self.linearity * 1e6,
+            oil_gap_mm=self.oil_gap * mm,
+            calibration=LtsCalibration(tuple((self.displacements * mm).tolist()), tuple(self.voltages.tolist())),
+            budget=budgets(self.eq31, self.gum, self.monte_carlo),
+            inputs={i.name: LtsInput(i.value, i.tolerance, i.standard_uncertainty) for i in self.manifold.inputs},
+            paper=self.manifold.paper,
+        )
 
 
 def calibrate_lts(
     manifolds: list[LtsManifold], x_act: np.ndarray, trials: int | None = None, seed: int = 0
 ) -> list[LtsResult]:
-    """The actual scale factor per manifold with its Eq. (31), GUM and Monte Carlo uncertainties."""
+    """The actual scale factor per manifold with its Eq. (31), GUM and Monte Carlo uncertainties.
+
+    Parameters
+    ----------
+    manifolds : list of LtsManifold
+        The manifolds, as :func:`load_lts_geometry` reads them.
+    x_act : numpy.ndarray
+        The calibration grid of actual displacements [m].
+    trials : int, optional
+        Monte Carlo trials; adaptive (JCGM 101 7.9) when None.
+    seed : int
+        Monte Carlo seed, shared by the manifolds.
+
+    Returns
+    -------
+    list of LtsResult
+        Per manifold: the nominal voltages [V], slope [m/V] and intercept [m] of the line, oil gap [m]
+        and the scale factor's three uncertainties [m/V].
+
+    References
+    ----------
+    Eqs. (29)-(41) of the seed paper.
+    """
     f = lts_scale_factor(x_act)
     out = []
     for m in manifolds:
@@ -381,73 +489,4 @@ def calibrate_lts(
         out.append(
             LtsResult(m, x_act, V, float(slope), float(intercept), float(t_o), *_three_ways(f, m.inputs, trials, seed))
         )
-    return out
-
-
-def positions_from_voltages(dV: np.ndarray, manifold: LtsManifold) -> tuple[np.ndarray, np.ndarray]:
-    """Disc positions [m] from LTS voltage changes [V] by the exact relation, and their standard uncertainty.
-
-    The position is :func:`checkvalve.physics.optics.actual_displacement` (Eqs. 37-40 inverted). The
-    per-sample standard uncertainty is GUM first order over the geometry and indices (their errors are
-    common to all samples: fully correlated in time), with sensitivities by the complex step,
-    evaluated for all samples at once.
-    """
-    dV = np.asarray(dV, dtype=float)
-    v = manifold.nominal()
-    names = ("C1", "C2", "L_s", "n_a", "n_p", "n_o", "t_a", "t_p", "C_app")
-    with np.errstate(invalid="ignore", divide="ignore"):  # an invalid sample (NaN) stays NaN, silently
-        x = optics.actual_displacement(dV, *(v[n] for n in names))
-        var = np.zeros_like(x)
-        h = 1e-30
-        for inp in manifold.inputs:
-            u = inp.standard_uncertainty
-            if u == 0.0:
-                continue
-            args = [complex(v[n]) + (1j * h if n == inp.name else 0.0) for n in names]
-            dx = np.imag(optics.actual_displacement(dV.astype(complex), *args)) / h
-            var += (dx * u) ** 2
-    return x, np.sqrt(var)
-
-
-def scale_factor_uncertainty(path: str | Path, manifold: str) -> float | None:
-    """The relative standard uncertainty of a manifold's actual scale factor, from a ``calibrate lts``
-    result (``lts.json``: its Monte Carlo value); None for a geometry TOML, which has no result yet."""
-    path = Path(path)
-    if path.suffix == ".toml":
-        return None
-    try:
-        return float(json.loads(path.read_text())["manifolds"][manifold]["monte_carlo"]["std_percent"]) / 100.0
-    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError):
-        raise DatasetError(
-            f"{path}: no manifolds.{manifold}.monte_carlo.std_percent (a calibrate lts result)"
-        ) from None
-
-
-def load_lts_manifolds(path: str | Path) -> dict[str, LtsManifold]:
-    """The LTS manifolds of a geometry TOML or of a ``calibrate lts`` result (``lts.json``), by name."""
-    path = Path(path)
-    if path.suffix == ".toml":
-        return {m.name: m for m in load_lts_geometry(path)[0]}
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no such file") from None
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
-    out = {}
-    for name, m in data.get("manifolds", {}).items():
-        try:
-            inputs = tuple(
-                UncertainInput(
-                    n, float(m["inputs"][n]["value"]), tolerance=m["inputs"][n]["tolerance"], std=m["inputs"][n]["std"]
-                )
-                for n in _LTS_NAMES
-            )
-        except (KeyError, TypeError, ValueError):
-            raise DatasetError(
-                f"{path}: manifolds.{name} lacks the geometry inputs of a calibrate lts result"
-            ) from None
-        out[name] = LtsManifold(name, inputs)
-    if not out:
-        raise DatasetError(f"{path}: no manifolds (expected a calibrate lts result or a geometry TOML)")
     return out

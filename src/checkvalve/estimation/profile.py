@@ -46,6 +46,35 @@ def profile_likelihood(
     parameters that lie within ``at_bound`` of a search bound there (see :func:`crossing`). ``display``
     turns a coordinate into the value shown by ``progress``.
 
+    Parameters
+    ----------
+    problem : object
+        The transcribed fit, with the protocol above (``n_theta``, ``lbx``, ``ubx``, ``objective_parts``,
+        ``w0_builder``, ``solve``); e.g. :class:`checkvalve.estimation.contact.transcription.Problem`.
+    sol : dict
+        IPOPT's solution at the optimum (its ``lam_x`` and ``lam_g`` warm-start the first points).
+    w_opt : numpy.ndarray
+        The optimal unknowns, shape ``(len(lbx),)``, the ``n_theta`` parameters first.
+    j : int
+        Index of the profiled parameter, ``0 <= j < n_theta``.
+    threshold : float
+        The delta chi-square of the interval (e.g. 3.84 for 95 % and one parameter); a side stops at
+        1.5 times it.
+    first_step : float
+        First step from the optimum [theta scale of parameter ``j``], positive.
+    step : float
+        The nominal step [theta scale]; the step doubles while the profile is flat, up to ``4 step``.
+    max_steps : int
+        The most points per side.
+    name : str, optional
+        The parameter's name, for the log and ``progress``.
+    display : callable, optional
+        ``display(theta_j) -> float``, the value ``progress`` shows (default: the coordinate itself).
+    progress : callable, optional
+        ``progress(message)`` called after each point; None: silent.
+    at_bound : float, optional
+        Distance to a search bound [theta scale] within which another parameter counts as pinned.
+
     Returns
     -------
     points : tuple of (theta_j, delta, pinned)
@@ -53,6 +82,13 @@ def profile_likelihood(
     best : (float, numpy.ndarray) or None
         The lowest point met, (objective with every prior, w): when it lies below the optimum the
         optimiser had stopped in a local minimum, and the caller may restart from it.
+
+    References
+    ----------
+    D. J. Venzon, S. H. Moolgavkar, "A method for computing profile-likelihood-based confidence
+    intervals", Appl. Statist. 37 (1988) 87-94; A. Raue et al., "Structural and practical
+    identifiability analysis of partially observed dynamical models by exploiting the profile
+    likelihood", Bioinformatics 25 (2009) 1923-1929.
     """
     misfit, prior = (np.asarray(v).ravel() for v in problem.objective_parts(w_opt))
     base = float(misfit[0] + np.sum(prior) - prior[j])
@@ -103,7 +139,32 @@ def profile_likelihood(
 def crossing(points, threshold: float, side: int):
     """Where the profile crosses the threshold on one side (theta scale), or None; and the parameters
     that reached a search bound on the way out to it, which void the crossing: the rise then comes
-    from that search bound, not from the data."""
+    from that search bound, not from the data.
+
+    Parameters
+    ----------
+    points : sequence of (float, float, tuple of int)
+        The profile as :func:`profile_likelihood` returns it: ``(theta_j, delta, pinned)`` sorted by
+        ``theta_j``, one with ``delta == 0`` (the optimum).
+    threshold : float
+        The delta chi-square to cross.
+    side : int
+        Negative: the lower side; otherwise the upper side.
+
+    Returns
+    -------
+    value : float or None
+        The crossing [theta scale], interpolated linearly in ``sqrt(delta)`` between the two points
+        around it (exact for a quadratic profile); None if the profile does not cross on that side, or
+        a parameter was pinned on the way.
+    pinned : tuple of int
+        Indices of the parameters pinned at a search bound up to the crossing (sorted), if any.
+
+    Raises
+    ------
+    StopIteration
+        If no point has ``delta == 0``.
+    """
     centre = next(i for i, (_, d, _) in enumerate(points) if d == 0.0)
     seq = points[: centre + 1][::-1] if side < 0 else points[centre:]
     pinned: set[int] = set()

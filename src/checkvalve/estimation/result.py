@@ -74,6 +74,21 @@ class FitResult:
 
         ``q`` is Student's t quantile with ``dof`` degrees of freedom, or the normal quantile when
         ``sigma`` is absolute.
+
+        Parameters
+        ----------
+        level : float
+            Two-sided confidence level [-], strictly between 0 and 1.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(p, 2)`` bounds, in the units of each parameter; one row per name of ``names``.
+
+        Raises
+        ------
+        ValueError
+            ``level`` is not in (0, 1).
         """
         q = self._quantile(level)
         return np.column_stack([self.values - q * self.stderr, self.values + q * self.stderr])
@@ -85,6 +100,29 @@ class FitResult:
         ``prediction`` (lower, upper: where a new observation falls). The prediction variance adds
         the observation variance: ``sigma_new^2`` if given (absolute), else ``rss/dof`` (the fit's
         weighted residual variance, which is the observation variance for unit weights).
+
+        Parameters
+        ----------
+        x_new : array_like
+            Independent variable(s) at which to evaluate the model, one row per point, in the units
+            the model was fitted in.
+        level : float
+            Two-sided confidence level [-], strictly between 0 and 1.
+        sigma_new : array_like, optional
+            Standard deviation of a new observation [units of y], scalar or one per point; by default
+            ``sqrt(rss/dof)``.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``"y"`` (n,) the fitted curve [units of y]; ``"confidence"`` and ``"prediction"`` (2, n)
+            lower and upper bands [units of y].
+
+        Raises
+        ------
+        ValueError
+            The result has no ``model`` (e.g. read by :meth:`from_json` without one), or ``level`` is
+            not in (0, 1).
         """
         if self.model is None:
             raise ValueError("this FitResult has no model (pass model= to from_json to predict)")
@@ -110,7 +148,18 @@ class FitResult:
         }
 
     def summary(self, level: float = 0.95) -> str:
-        """A table of estimates, standard errors and intervals, with the fit statistics."""
+        """A table of estimates, standard errors and intervals, with the fit statistics.
+
+        Parameters
+        ----------
+        level : float
+            Confidence level [-] of the intervals shown (see :meth:`confidence_interval`).
+
+        Returns
+        -------
+        str
+            One line per parameter, then one line of fit statistics (rss, dof, convergence, loss).
+        """
         ci = self.confidence_interval(level)
         width = max(8, *(len(n) for n in self.names))
         pct = f"{100 * level:g}%"
@@ -127,6 +176,7 @@ class FitResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
+        """The fields as JSON-ready data (arrays as lists, non-finite as NaN), without ``model``."""
         out = {}
         for f in dataclasses.fields(self):
             if f.name == "model":
@@ -142,6 +192,21 @@ class FitResult:
 
     @classmethod
     def from_json(cls, text: str, model: Callable | None = None) -> FitResult:
+        """The result read back from the text of :meth:`to_json`.
+
+        Parameters
+        ----------
+        text : str
+            JSON text as written by :meth:`to_json` (null read as NaN in the arrays).
+        model : callable, optional
+            The model ``model(x, values)`` the fit used, which the file does not keep; needed by
+            :meth:`predict`.
+
+        Returns
+        -------
+        FitResult
+            The result, arrays as float arrays and ``names`` as a tuple.
+        """
         d = json.loads(text)
         arrays = ("values", "stderr", "covariance", "correlation", "residuals")
         kwargs = {k: (_array(_nans(v)) if k in arrays else v) for k, v in d.items()}

@@ -30,6 +30,24 @@ def noise_std(y: np.ndarray) -> float:
 
     Non-finite samples (and the differences that touch them) are left out; NaN when fewer than three
     finite differences remain.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        Evenly sampled record, shape ``(n,)`` [any unit]; NaN marks invalid samples.
+
+    Returns
+    -------
+    float
+        The noise's standard deviation [unit of ``y``]: the second difference of white noise has
+        variance ``6 sigma^2``, and ``1.4826 MAD`` estimates a normal standard deviation robustly (a
+        smooth signal adds little to the second differences, outliers and events do not move the
+        median). NaN when fewer than three finite second differences exist.
+
+    References
+    ----------
+    P. J. Rousseeuw, C. Croux, "Alternatives to the median absolute deviation", J. Am. Stat. Assoc. 88
+    (1993) 1273-1283 (the MAD and its consistency factor 1.4826 for the normal distribution).
     """
     d2 = np.diff(np.asarray(y, dtype=float), 2)
     d2 = d2[np.isfinite(d2)]

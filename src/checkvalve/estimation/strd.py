@@ -77,7 +77,25 @@ _PARAM = re.compile(r"^\s*b(\d+)\s*=\s*(\S+)\s+(\S+)\s+(\S+)\s+(\S+)\s*$")
 
 @dataclass(frozen=True)
 class StrdProblem:
-    """One certified problem: data, both starting points and the certified results."""
+    """One certified problem: data, both starting points and the certified results.
+
+    Parameters
+    ----------
+    name : str
+        The problem's name, the file's stem (``"Misra1a"``); a key of :data:`STRD_MODELS`.
+    x : numpy.ndarray
+        Predictor, shape ``(n,)``, or ``(n, m)`` for several predictors (Nelson).
+    y : numpy.ndarray
+        Response, shape ``(n,)`` (``log(y)`` for Nelson).
+    starts : tuple of numpy.ndarray
+        NIST's two starting points ("Start 1", far; "Start 2", near), each of shape ``(k,)``.
+    certified : numpy.ndarray
+        Certified parameter values, shape ``(k,)``.
+    certified_stderr : numpy.ndarray
+        Certified standard errors, shape ``(k,)``.
+    certified_rss : float
+        Certified residual sum of squares.
+    """
 
     name: str
     x: np.ndarray
@@ -89,11 +107,37 @@ class StrdProblem:
 
     @property
     def model(self):
+        """The problem's model ``model(x, b) -> array of len(y)``, from :data:`STRD_MODELS`."""
         return STRD_MODELS[self.name]
 
 
 def read_strd(path: str | Path) -> StrdProblem:
-    """Parse one StRD ``.dat`` file (Nelson's response is returned as ``log(y)``, as certified)."""
+    """Parse one StRD ``.dat`` file (Nelson's response is returned as ``log(y)``, as certified).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A NIST StRD nonlinear-regression ``.dat`` file, named after its problem (``Misra1a.dat``).
+
+    Returns
+    -------
+    StrdProblem
+        The data after the last ``Data:`` line, the ``b1 = ...`` rows (both starts, certified values and
+        standard errors, ordered by index) and the certified residual sum of squares.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be read.
+    StopIteration
+        If the file has no ``Residual Sum of Squares`` line.
+    ValueError
+        If it has no ``Data:`` line or a data value is not a number.
+
+    References
+    ----------
+    NIST Statistical Reference Datasets, Nonlinear Regression (https://www.itl.nist.gov/div898/strd/).
+    """
     path = Path(path)
     lines = path.read_text().splitlines()
     rows = [m.groups() for m in map(_PARAM.match, lines) if m]
@@ -109,7 +153,28 @@ def read_strd(path: str | Path) -> StrdProblem:
 
 
 def log_relative_error(estimate, certified, cap: float = 11.0) -> np.ndarray:
-    """Digits of agreement, ``-log10(|estimate - certified| / |certified|)``, capped at ``cap``."""
+    """Digits of agreement, ``-log10(|estimate - certified| / |certified|)``, capped at ``cap``.
+
+    Parameters
+    ----------
+    estimate : array_like
+        Estimated values.
+    certified : array_like
+        Certified values, broadcastable with ``estimate``.
+    cap : float, optional
+        The most digits counted (default 11, the digits NIST certifies).
+
+    Returns
+    -------
+    numpy.ndarray
+        The LRE per value, in ``[0, cap]`` where finite: ``cap`` for an exact match, 0 where the
+        relative error is not finite (e.g. a certified zero with a different estimate).
+
+    References
+    ----------
+    B. D. McCullough, "Assessing the reliability of statistical software: Part I", The American
+    Statistician 52 (1998) 358-366 (the log relative error).
+    """
     estimate = np.asarray(estimate, dtype=float)
     certified = np.asarray(certified, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):

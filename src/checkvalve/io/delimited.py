@@ -50,7 +50,7 @@ def split_header(cell: str) -> tuple[str, str | None]:
 
     Parameters
     ----------
-    cell
+    cell : str
         A header cell: ``"opening [mm]"``, ``"Öffnung (mm)"`` or a bare name ``"run"``.
 
     Returns
@@ -81,6 +81,20 @@ def numbers(cells: pd.Series, decimal: str) -> tuple[np.ndarray, np.ndarray]:
     A column pandas read as numbers is returned as it is; a text column (one cell at least is not a
     number) is converted cell by cell with ``decimal`` as the decimal separator: ``NaN`` (any case) is
     a number, NaN; an empty cell or any other text is not a number.
+
+    Parameters
+    ----------
+    cells : pandas.Series
+        One column of a :class:`DelimitedText` frame (float64, or strings as written).
+    decimal : str
+        The file's decimal separator, ``"."`` or ``","``.
+
+    Returns
+    -------
+    values : numpy.ndarray
+        The cells as float64, shape ``(len(cells),)``; NaN where a cell is not a number (or spells NaN).
+    not_number : numpy.ndarray
+        Bool, same shape: true where a cell is empty or text that is not a number.
     """
     if cells.dtype == np.float64:
         values = cells.to_numpy()
@@ -95,7 +109,25 @@ def numbers(cells: pd.Series, decimal: str) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class DelimitedText:
-    """A delimited file as read: the frame, each row's line in the file, and what was detected."""
+    """A delimited file as read: the frame, each row's line in the file, and what was detected.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        One column per header cell (named as written, stripped): float64 where every cell is a number
+        (and the column is not kept as text), else stripped strings; ``n`` rows.
+    lines : numpy.ndarray
+        Line number in the file (1-based) of each row of ``frame``, shape ``(n,)``, int.
+    header_line : int
+        Line number of the header.
+    delimiter : str
+        The detected delimiter: ``";"``, ``"\\t"`` or ``","``.
+    decimal : str
+        The detected decimal separator: ``"."`` or ``","``.
+    encoding : str
+        The encoding the bytes were read in: ``"utf-8"``, ``"utf-8-sig"``, ``"utf-16"``, ``"cp1252"``
+        or ``"latin-1"``.
+    """
 
     frame: pd.DataFrame
     #: line number in the file (1-based) of each row of ``frame``
@@ -112,9 +144,9 @@ def read_delimited(path: str | Path, *, what: str = "file") -> pd.DataFrame:
 
     Parameters
     ----------
-    path
+    path : str or pathlib.Path
         The file.
-    what
+    what : str, optional
         What the file is, for messages (``"flow-bench file"``): ``"<path>: the flow-bench file is empty"``.
 
     Returns
@@ -125,7 +157,7 @@ def read_delimited(path: str | Path, *, what: str = "file") -> pd.DataFrame:
 
     Raises
     ------
-    DatasetError
+    checkvalve.errors.DatasetError
         One line naming the file and what was expected.
     """
     return read_delimited_text(path, what=what).frame
@@ -138,6 +170,29 @@ def read_delimited_text(
 
     ``text(cell)`` is true for the header cells whose column stays strings even where every cell is a
     number (identifiers such as ``run``: ``"007"`` stays ``"007"``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV/TXT file.
+    what : str, optional
+        What the file is, for messages (``"flow-bench file"``).
+    text : callable, optional
+        ``text(cell) -> bool`` on each (stripped) header cell: true keeps that column as strings. None:
+        every all-number column is float64.
+
+    Returns
+    -------
+    DelimitedText
+        The frame, each row's line number, the header's line, and the detected delimiter, decimal
+        separator and encoding.
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If the file does not exist, is a directory or cannot be read, is binary (a control byte) or
+        undecodable UTF-16, has no header, repeats a header cell, has a row with a different number of
+        cells than the header, a quoted cell spanning lines, or cannot be parsed as a table.
     """
     path = Path(path)
     raw, encoding = _decoded_bytes(path, what)

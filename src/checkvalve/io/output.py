@@ -27,6 +27,26 @@ def write_files(targets: Mapping[str | Path, Callable[[Path], None]], overwrite:
     Every target is checked first (an existing one without ``overwrite`` raises
     :class:`OutputExistsError` before anything is written); the temporary files are renamed into
     place only after all writers succeeded, and removed if any failed, so a failure leaves no file.
+
+    Parameters
+    ----------
+    targets : mapping of str or pathlib.Path to callable
+        Each target path and its writer, ``writer(tmp)`` filling the temporary file ``tmp`` (a path in
+        the target's directory with the target's suffix). Missing parent directories are created.
+    overwrite : bool, optional
+        Replace existing targets (default: an existing target is an error).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The targets written, in the order given.
+
+    Raises
+    ------
+    checkvalve.errors.OutputExistsError
+        If a target exists and ``overwrite`` is false (raised before any writer runs).
+    Exception
+        Whatever a writer raises, after the temporary files are removed.
     """
     paths = [Path(t) for t in targets]
     existing = [str(p) for p in paths if p.exists()]
@@ -52,7 +72,19 @@ def write_files(targets: Mapping[str | Path, Callable[[Path], None]], overwrite:
 
 
 def json_safe(obj):
-    """``obj`` with every non-finite float (NaN, infinity) as None, tuples as lists: strict JSON."""
+    """``obj`` with every non-finite float (NaN, infinity) as None, tuples as lists: strict JSON.
+
+    Parameters
+    ----------
+    obj : object
+        A float, or a dict / list / tuple nesting them (walked recursively); anything else is kept.
+
+    Returns
+    -------
+    object
+        A copy of the containers with the replacements made; ``json.dumps`` of it is valid strict JSON
+        (RFC 8259 has no NaN or infinity) if the leaves are JSON types.
+    """
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
@@ -63,7 +95,23 @@ def json_safe(obj):
 
 
 def file_sha256(path: str | Path) -> str:
-    """SHA-256 of a file's bytes (hex), read in 1 MiB chunks: the provenance of an input."""
+    """SHA-256 of a file's bytes (hex), read in 1 MiB chunks: the provenance of an input.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+
+    Returns
+    -------
+    str
+        The digest, 64 lowercase hexadecimal characters (FIPS 180-4 SHA-256).
+
+    Raises
+    ------
+    OSError
+        If the file cannot be opened or read.
+    """
     h = hashlib.sha256()
     with Path(path).open("rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -72,5 +120,11 @@ def file_sha256(path: str | Path) -> str:
 
 
 def utc_now() -> str:
-    """The current time as stage records and reports stamp it: ``YYYY-MM-DD HH:MM:SS UTC``."""
+    """The current time as stage records and reports stamp it: ``YYYY-MM-DD HH:MM:SS UTC``.
+
+    Returns
+    -------
+    str
+        The current UTC time to the second, e.g. ``"2026-01-31 14:05:09 UTC"``.
+    """
     return datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")

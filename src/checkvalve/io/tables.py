@@ -13,6 +13,9 @@ sheet named by ``sheet``; its header is the first row that is not empty and not 
   ``{"flow_rate": "Q"}`` reads column ``Q [L/min]`` as ``flow_rate`` (the CLI's ``--columns flow_rate=Q``),
   ``{"opening": "Öffnung"}`` reads ``Öffnung (mm)``.
 
+A pandas DataFrame whose column labels are such header cells (:func:`table_from_frame`) goes through the
+same checks; its rows are numbered by position from 0 (``row 3``).
+
 Every problem is a one-line :class:`~checkvalve.errors.DatasetError` naming the file, the column and
 the line (in a workbook: the sheet and the spreadsheet row).
 """
@@ -30,17 +33,39 @@ from checkvalve import units
 from checkvalve.errors import DatasetError
 from checkvalve.io.delimited import numbers, read_delimited_text, split_header
 
-__all__ = ["Column", "Table", "read_table", "parse_column_mapping", "duplicate_rows", "WORKBOOK_ENGINES"]
+__all__ = [
+    "Column",
+    "Table",
+    "read_table",
+    "table_from_frame",
+    "parse_column_mapping",
+    "duplicate_rows",
+    "WORKBOOK_ENGINES",
+]
 
 #: workbook suffixes and the pandas engine that reads them
 WORKBOOK_ENGINES = {".xlsx": "openpyxl", ".xlsm": "openpyxl", ".ods": "odf"}
-#: rows of each sheet looked at to find its header when choosing the sheet
-_HEADER_SEARCH_ROWS = 100
 
 
 @dataclass(frozen=True)
 class Column:
-    """A column of a table schema: name, SI unit, required or optional, identifier, sign constraint."""
+    """A column of a table schema: name, SI unit, required or optional, identifier, sign constraint.
+
+    Parameters
+    ----------
+    name : str
+        The schema's name of the column (the file's header cell is ``name [unit]``, or another name
+        mapped to it).
+    unit : str, optional
+        The SI unit its values are converted to; the file's unit must have the same dimension
+        (default ``"1"``, dimensionless).
+    required : bool, optional
+        A file without this column is an error (default); else the column may be absent.
+    identifier : bool, optional
+        The column holds labels (e.g. ``run``), read as strings and written without a unit.
+    positive : bool, optional
+        Values must be > 0 (a non-positive value is an invalid row).
+    """
 
     name: str
     unit: str = "1"
@@ -55,6 +80,25 @@ class Table:
 
     ``lines`` are line numbers in a text file, spreadsheet row numbers in a workbook (then ``sheet``
     names the sheet).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file read.
+    data : dict of str to numpy.ndarray
+        The numeric columns by schema name, in the schema's SI units, each of shape ``(n,)``.
+    ids : dict of str to list of str
+        The identifier columns by schema name, ``n`` strings each.
+    lines : numpy.ndarray
+        Line (row) number of each of the ``n`` rows kept, shape ``(n,)``, int.
+    units : dict of str to str, optional
+        The unit each column was written in in the file (``""`` for identifiers).
+    dropped : tuple of str, optional
+        One message per row left out by ``drop_invalid`` (its location, column and problem).
+    sheet : str or None, optional
+        The workbook sheet read; None for a text file.
+    frame : bool, optional
+        Read from a DataFrame (:func:`table_from_frame`): ``lines`` are row positions from 0.
     """
 
     path: Path
@@ -64,21 +108,52 @@ class Table:
     units: dict[str, str] = field(default_factory=dict)
     dropped: tuple[str, ...] = ()
     sheet: str | None = None
+    frame: bool = False
 
     def __len__(self) -> int:
         return int(self.lines.size)
 
     def where(self, line: int) -> str:
-        """``"line 12"``, or ``"sheet 'Bench', row 12"`` in a workbook."""
-        return _location(self.sheet, line)
+        """``"line 12"``, or ``"sheet 'Bench', row 12"`` in a workbook.
+
+        Parameters
+        ----------
+        line : int
+            A line number (text file) or spreadsheet row number (workbook), as in ``lines``.
+
+        Returns
+        -------
+        str
+            The location, for an error message.
+        """
+        return _location(self.sheet, line, self.frame)
 
 
-def _location(sheet: str | None, line: int) -> str:
+def _location(sheet: str | None, line: int, frame: bool = False) -> str:
+    if frame:
+        return f"row {line}"
     return f"line {line}" if sheet is None else f"sheet {sheet!r}, row {line}"
 
 
 def parse_column_mapping(text: str | None) -> dict[str, str]:
-    """``"flow_rate=Q,pressure_drop=dP"`` -> ``{"flow_rate": "Q", "pressure_drop": "dP"}``."""
+    """``"flow_rate=Q,pressure_drop=dP"`` -> ``{"flow_rate": "Q", "pressure_drop": "dP"}``.
+
+    Parameters
+    ----------
+    text : str or None
+        The CLI's ``--columns`` value: comma-separated ``NAME=COLUMN`` pairs (spaces around names are
+        stripped); None or ``""`` for no mapping.
+
+    Returns
+    -------
+    dict of str to str
+        Schema name -> the file's column name (without its unit), for :func:`read_table`'s ``mapping``.
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If a part has no ``=`` or an empty name on either side.
+    """
     if not text:
         return {}
     out = {}
@@ -100,6 +175,7 @@ class _Grid:
     header_line: int
     decimal: str = "."
     sheet: str | None = None
+    frame: bool = False
 
 
 def read_table(
@@ -114,16 +190,16 @@ def read_table(
 
     Parameters
     ----------
-    path
+    path : str or pathlib.Path
         A CSV/TXT file, or an ``.xlsx`` / ``.ods`` workbook.
-    schema
+    schema : sequence of Column
         The columns expected.
-    mapping
+    mapping : mapping of str to str, optional
         Schema name -> the file's column name (its name without the unit).
-    drop_invalid
+    drop_invalid : bool, optional
         Rows with a non-finite value or a non-positive value in a ``positive`` column are dropped and
         listed in ``Table.dropped`` instead of being an error.
-    sheet
+    sheet : str or None, optional
         The workbook sheet to read (default: the first that has the required columns); an error for a
         text file.
 
@@ -131,18 +207,24 @@ def read_table(
     -------
     Table
         The schema's columns in SI, the identifiers as strings, each row's line (row) number.
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If ``mapping`` names a column the schema does not have, ``sheet`` is given for a text file or
+        names no sheet, the file cannot be read, no sheet has the required columns, a header cell is
+        malformed, a column is repeated or missing, a non-identifier column has no unit or an unknown
+        or inconvertible one, there are no data rows, a cell is not a number, a value is not finite or
+        not positive where it must be (unless ``drop_invalid``), or no valid row remains.
     """
     path = Path(path)
-    mapping = dict(mapping or {})
-    known = {c.name for c in schema}
-    for ours in mapping:
-        if ours not in known:
-            raise DatasetError(f"--columns: {ours!r} is not a column of this table (known: {', '.join(sorted(known))})")
-    file_name = {c.name: _name_of(mapping.get(c.name, c.name)) for c in schema}
+    mapping, file_name = _file_names(schema, mapping)
     required = [file_name[c.name] for c in schema if c.required]
     identifiers = {file_name[c.name] for c in schema if c.identifier}
     if path.suffix.lower() in WORKBOOK_ENGINES:
-        grid = _read_workbook(path, sheet, required)
+        from checkvalve.io.workbook import read_workbook
+
+        grid = read_workbook(path, sheet, required)
     elif sheet is not None:
         raise DatasetError(f"{path}: --sheet {sheet!r} applies to .xlsx and .ods workbooks, not to a text file")
     else:
@@ -158,8 +240,78 @@ def read_table(
     return _to_table(path, grid, schema, file_name, drop_invalid, hint=not mapping)
 
 
+def table_from_frame(
+    frame: pd.DataFrame,
+    schema: Sequence[Column],
+    mapping: Mapping[str, str] | None = None,
+    drop_invalid: bool = False,
+    *,
+    name: str = "DataFrame",
+) -> Table:
+    """A pandas DataFrame with ``name [unit]`` column labels into SI, with the checks of :func:`read_table`.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        One column per header cell (``"opening [mm]"``, ``"Öffnung (mm)"``, ``"run"``); columns of
+        numbers, or of text that reads as numbers (``"0.25"``).
+    schema : sequence of Column
+        The columns expected.
+    mapping : mapping of str to str, optional
+        Schema name -> the frame's column name (its name without the unit).
+    drop_invalid : bool, optional
+        Drop rows with a non-finite value, or a non-positive one in a ``positive`` column, instead of
+        failing (listed in ``Table.dropped``).
+    name : str, optional
+        What the messages call the frame, in place of a file name.
+
+    Returns
+    -------
+    Table
+        As :func:`read_table`, with ``frame`` true: ``lines`` are the rows' positions from 0.
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        The one-line errors of :func:`read_table` (``DataFrame: row 3, column 'flow_rate': ...``).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = table_from_frame(pd.DataFrame({"Q [L/min]": [6.0]}), [Column("Q", "m^3/s")])
+    >>> round(float(t.data["Q"][0]) * 60_000, 9)  # [m^3/s] -> [L/min]
+    6.0
+    """
+    mapping, file_name = _file_names(schema, mapping)
+    grid = _Grid(
+        header=[str(c) for c in frame.columns],
+        columns=[frame.iloc[:, j].reset_index(drop=True) for j in range(frame.shape[1])],
+        lines=np.arange(len(frame)),
+        header_line=0,
+        frame=True,
+    )
+    return _to_table(Path(name), grid, schema, file_name, drop_invalid, hint=not mapping)
+
+
+def _file_names(schema: Sequence[Column], mapping: Mapping[str, str] | None) -> tuple[dict[str, str], dict[str, str]]:
+    """The mapping checked against the schema, and each schema column's name in the file."""
+    mapping = dict(mapping or {})
+    known = {c.name for c in schema}
+    for ours in mapping:
+        if ours not in known:
+            raise DatasetError(f"--columns: {ours!r} is not a column of this table (known: {', '.join(sorted(known))})")
+    return mapping, {c.name: _name_of(mapping.get(c.name, c.name)) for c in schema}
+
+
 def duplicate_rows(table: Table, names: Sequence[str]) -> list[tuple[int, int]]:
     """Rows whose values in ``names`` repeat those of an earlier row.
+
+    Parameters
+    ----------
+    table : Table
+        A table as :func:`read_table` returns it.
+    names : sequence of str
+        Numeric columns (keys of ``table.data``) compared; rows are repeats when all of them are equal.
 
     Returns
     -------
@@ -197,7 +349,8 @@ def _to_table(path: Path, grid: _Grid, schema, file_name: dict[str, str], drop_i
         try:
             parsed.append(split_header(cell))
         except ValueError as exc:
-            raise DatasetError(f"{path}: {_location(grid.sheet, grid.header_line)}: {exc}") from None
+            at = "header" if grid.frame else _location(grid.sheet, grid.header_line)
+            raise DatasetError(f"{path}: {at}: {exc}") from None
     names = [n for n, _ in parsed]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
@@ -266,6 +419,7 @@ def _to_table(path: Path, grid: _Grid, schema, file_name: dict[str, str], drop_i
         units={name: u for name, (_, u) in columns.items()},
         dropped=dropped,
         sheet=grid.sheet,
+        frame=grid.frame,
     )
 
 
@@ -295,7 +449,7 @@ class _Check:
 
 def _row_problem(grid: _Grid, i: int, checks: Sequence[_Check]) -> str:
     """The first problem of row ``i``: a cell that is not a number, else the first invalid value."""
-    at = _location(grid.sheet, int(grid.lines[i]))
+    at = _location(grid.sheet, int(grid.lines[i]), grid.frame)
     for c in checks:
         if c.not_number[i]:
             return f"{at}, column {c.column!r}: {str(c.cells.iloc[i])!r} is not a number"
@@ -305,83 +459,3 @@ def _row_problem(grid: _Grid, i: int, checks: Sequence[_Check]) -> str:
                 "is not finite" if c.nonfinite[i] else "must be positive"
             )
     raise AssertionError(f"row {i} has no problem")
-
-
-def _read_workbook(path: Path, sheet: str | None, required: Sequence[str]) -> _Grid:
-    """The table of one sheet of an ``.xlsx`` / ``.ods`` workbook (``sheet``, or the first with ``required``)."""
-    engine = WORKBOOK_ENGINES[path.suffix.lower()]
-    kind = path.suffix.lower().lstrip(".")
-    if path.is_dir():
-        raise DatasetError(f"{path}: is a directory, expected a .{kind} workbook")
-    if not path.exists():
-        raise DatasetError(f"{path}: no such file")
-    try:
-        book = pd.ExcelFile(path, engine=engine)
-    except Exception as exc:  # the engines raise zip, XML and their own errors
-        raise DatasetError(f"{path}: cannot be read as a .{kind} workbook ({type(exc).__name__})") from None
-    with book:
-        names = [str(s) for s in book.sheet_names]
-        if sheet is not None:
-            if sheet not in names:
-                raise DatasetError(f"{path}: no sheet {sheet!r} (sheets: {', '.join(map(repr, names))})")
-            chosen = sheet
-        else:
-            found = {}
-            for name in names:
-                head = _sheet_grid(
-                    pd.read_excel(book, sheet_name=name, header=None, nrows=_HEADER_SEARCH_ROWS, na_filter=False), name
-                )
-                found[name] = [_name_of(c) for c in head.header] if head is not None else []
-                if not [r for r in required if r not in found[name]]:
-                    break
-            else:
-                if len(names) > 1:
-                    listing = "; ".join(f"sheet {k!r}: {', '.join(v) or 'no header'}" for k, v in found.items())
-                    raise DatasetError(
-                        f"{path}: no sheet has the column(s) {', '.join(required)} ({listing}); "
-                        "map other names with --columns NAME=COLUMN or choose the sheet with --sheet"
-                    )
-            chosen = name
-        grid = _sheet_grid(pd.read_excel(book, sheet_name=chosen, header=None, dtype=object, na_filter=False), chosen)
-    if grid is None:
-        raise DatasetError(f"{path}: sheet {chosen!r} is empty (no header and no data)")
-    return grid
-
-
-def _sheet_grid(cells: pd.DataFrame, sheet: str) -> _Grid | None:
-    """A sheet's cells (``header=None``) as a grid: header row, data rows, spreadsheet row numbers."""
-    cells = cells.astype(object).map(_cell)
-    filled = cells.notna()
-    first = cells.apply(lambda row: next((v for v in row if v is not None), None), axis=1)
-    comment = first.map(lambda v: isinstance(v, str) and v.lstrip().startswith("#"))
-    content = np.flatnonzero((filled.any(axis=1) & ~comment).to_numpy())
-    if content.size == 0:
-        return None
-    header_at, rows = content[0], content[1:]
-    used = filled.iloc[content].any(axis=0).to_numpy()
-    body = cells.iloc[rows, used]
-    header = ["" if v is None else str(v).strip() for v in cells.iloc[header_at, used]]
-    return _Grid(
-        header=header,
-        columns=[_sheet_column(body.iloc[:, j]) for j in range(body.shape[1])],
-        lines=rows + 1,
-        header_line=int(header_at) + 1,
-        sheet=sheet,
-    )
-
-
-def _cell(value):
-    """A spreadsheet cell as read (``na_filter=False``: every text as written), None where it is empty."""
-    if value is None or (isinstance(value, str) and not value.strip()):
-        return None
-    return None if isinstance(value, float) and np.isnan(value) else value
-
-
-def _sheet_column(cells: pd.Series) -> pd.Series:
-    """float64 if every cell is a number, else strings (numbers written exactly, empty cells ``""``)."""
-    values = cells.to_numpy(dtype=object)
-    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-        return pd.Series(values.astype(np.float64), index=cells.index)
-    return pd.Series(
-        ["" if v is None else repr(v) if isinstance(v, float) else str(v).strip() for v in values], dtype=object
-    )

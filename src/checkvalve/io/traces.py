@@ -3,25 +3,25 @@
 Root datasets, 1-D and of equal length, each with a ``units`` attribute (any unit that parses;
 converted to SI on load):
 
-=====================  =======  ==========================================================
-dataset                SI unit  meaning
-=====================  =======  ==========================================================
-time                   s        sample time, strictly increasing (0 at top dead centre in
-                                simulated files)
-piston_position        m        piston travel from top dead centre (what the LVDT measures)
-cylinder_pressure      Pa       absolute
-load_pressure          Pa       absolute
-tank_pressure          Pa       absolute
-inlet_position         m        disc lift of the inlet valve (negative: seat compressed)
-delivery_position      m        disc lift of the delivery valve
-crank_angle            rad      optional; from top dead centre, wrapped to [0, 2 pi)
-inlet_lts_voltage      V        optional; raw LTS output (a valve needs a position or this)
-delivery_lts_voltage   V        optional
-inlet_flow             m^3/s    optional (simulated files): valve flow, Eq. (23)
-delivery_flow          m^3/s    optional (simulated files): valve flow, Eq. (24)
-inlet_position_sigma   m        optional: standard uncertainty of inlet_position (from calibrate lts)
-delivery_position_sigma m       optional: standard uncertainty of delivery_position
-=====================  =======  ==========================================================
+=======================  =======  ==========================================================
+dataset                  SI unit  meaning
+=======================  =======  ==========================================================
+time                     s        sample time, strictly increasing (0 at top dead centre in
+                                  simulated files)
+piston_position          m        piston travel from top dead centre (what the LVDT measures)
+cylinder_pressure        Pa       absolute
+load_pressure            Pa       absolute
+tank_pressure            Pa       absolute
+inlet_position           m        disc lift of the inlet valve (negative: seat compressed)
+delivery_position        m        disc lift of the delivery valve
+crank_angle              rad      optional; from top dead centre, wrapped to [0, 2 pi)
+inlet_lts_voltage        V        optional; raw LTS output (a valve needs a position or this)
+delivery_lts_voltage     V        optional
+inlet_flow               m^3/s    optional (simulated files): valve flow, Eq. (23)
+delivery_flow            m^3/s    optional (simulated files): valve flow, Eq. (24)
+inlet_position_sigma     m        optional: standard uncertainty of inlet_position (from calibrate lts)
+delivery_position_sigma  m        optional: standard uncertainty of delivery_position
+=======================  =======  ==========================================================
 
 Invalid samples: in a measured file (``source = "measured"``), NaN marks a sample the instrument did
 not deliver (a dropout, a saturated reading, a DAQ gap; ``calibrate import`` writes them); ``time`` is
@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from checkvalve import units
+from checkvalve.display import DisplayTable, HtmlDisplay
 from checkvalve.errors import DatasetError
 from checkvalve.io.output import write_files
 
@@ -73,8 +74,24 @@ MIN_SAMPLES = 10
 
 
 @dataclass(frozen=True)
-class Traces:
-    """Time series of one run, SI. ``channels`` holds ``time`` and every other dataset by name."""
+class Traces(HtmlDisplay):
+    """Time series of one run, SI. ``channels`` holds ``time`` and every other dataset by name.
+
+    Parameters
+    ----------
+    channels : dict of str to numpy.ndarray
+        The datasets of the module docstring by name, each 1-D of shape ``(n,)`` and in its SI unit
+        (``time`` [s], positions [m], pressures [Pa], ``crank_angle`` [rad], LTS voltages [V], flows
+        [m^3/s]); ``time`` is always present.
+    pump_speed_rpm : float
+        Pump speed [rpm] (revolutions per minute), positive.
+    source : str
+        ``"simulated"`` or ``"measured"`` (only a measured file may hold NaN as an invalid sample).
+    parameters : str or None, optional
+        The parameter set as TOML text (simulated files); None when not recorded.
+    attributes : dict of str to str or float, optional
+        Other root attributes of the file (e.g. ``condition``, ``generator``), kept as they are.
+    """
 
     channels: dict[str, np.ndarray]
     pump_speed_rpm: float
@@ -84,17 +101,100 @@ class Traces:
 
     @property
     def time(self) -> np.ndarray:
+        """Sample times [s], shape ``(n,)``, strictly increasing (the ``time`` channel)."""
         return self.channels["time"]
 
     def __len__(self) -> int:
         return int(self.time.size)
 
+    def to_dataframe(self):
+        """The channels as a pandas DataFrame indexed by time.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``"time [s]"``; one column per other channel, named with its SI unit
+            (``"cylinder_pressure [Pa]"``, ``"delivery_position [m]"``, ``"crank_angle [rad]"``); NaN
+            where a measured sample is invalid.
+        """
+        import pandas as pd
+
+        columns = {f"{n} [{_unit_of(n)}]": v for n, v in self.channels.items() if n != "time"}
+        return pd.DataFrame(columns, index=pd.Index(self.time, name="time [s]"))
+
+    def _display_table(self) -> DisplayTable:
+        """The notebook's table (:class:`checkvalve.display.HtmlDisplay`): each channel's range and invalid samples."""
+        rows = []
+        for name, v in self.channels.items():
+            ok = v[np.isfinite(v)]
+            low, high = (float(ok.min()), float(ok.max())) if ok.size else (None, None)
+            rows.append((name, low, high, int(v.size - ok.size), _unit_of(name)))
+        title = (
+            f"{self.source} traces: {len(self)} samples over {self.time[-1] - self.time[0]:.4g} s, "
+            f"{self.pump_speed_rpm:.6g} rpm"
+        )
+        return DisplayTable(title, ("channel", "min", "max", "invalid samples", "unit"), tuple(rows))
+
+    def plot(self):
+        """The pressures [MPa] and the valve positions [mm] against time [s] (LTS voltages [V] where a valve
+        has no position).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            One panel per quantity, sharing the time axis; not managed by pyplot (nothing to close).
+        """
+        from matplotlib.figure import Figure
+
+        ch = self.channels
+        panels = [("pressure [MPa]", 1e-6, ("cylinder_pressure", "load_pressure", "tank_pressure"))]
+        positions = [pos for pos, _ in VALVE_CHANNELS.values() if pos in ch]
+        voltages = [volt for pos, volt in VALVE_CHANNELS.values() if pos not in ch]
+        if positions:
+            panels.append(("valve position [mm]", 1e3, positions))
+        if voltages:
+            panels.append(("LTS voltage [V]", 1.0, voltages))
+        fig = Figure(figsize=(10, 2.8 * len(panels)))
+        axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+        for ax, (label, scale, names) in zip(axes, panels, strict=True):
+            for name in names:
+                ax.plot(self.time, ch[name] * scale, lw=0.8, label=name)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8, loc="upper right")
+        axes[0].set_title(f"{self.source} traces, {self.pump_speed_rpm:.6g} rpm")
+        axes[-1].set_xlabel("time [s]")
+        fig.tight_layout()
+        return fig
+
 
 def write_traces(path: str | Path, traces: Traces, overwrite: bool = False) -> Path:
     """Write ``traces`` to ``path`` atomically (see :func:`checkvalve.io.output.write_files`).
 
-    Raises :class:`OutputExistsError` if the file exists and ``overwrite`` is false, and
-    :class:`DatasetError` if the traces are not valid (the same checks as :func:`read_traces`).
+    Each channel becomes a gzip-compressed float64 root dataset whose ``units`` attribute is its SI unit
+    (the datasets table of the module docstring); ``pump_speed_rpm``, ``source``, ``parameters`` (if
+    set) and the other attributes become root attributes.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The HDF5 file to write.
+    traces : Traces
+        The time series, in SI.
+    overwrite : bool, optional
+        Replace an existing file (default: an existing file is an error).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``, as a :class:`~pathlib.Path`.
+
+    Raises
+    ------
+    checkvalve.errors.OutputExistsError
+        If the file exists and ``overwrite`` is false.
+    checkvalve.errors.DatasetError
+        If the traces are not valid (the same checks as :func:`read_traces`).
     """
     import h5py
 
@@ -128,6 +228,26 @@ def read_traces(path: str | Path) -> Traces:
     length, with a ``units`` attribute of the right dimension; values finite (NaN allowed as an
     invalid sample in a measured file, except in time); time strictly
     increasing; at least 10 samples; ``source`` and ``pump_speed_rpm`` valid.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The HDF5 trace file.
+
+    Returns
+    -------
+    Traces
+        Its known datasets converted to SI (datasets the format does not name are ignored), the root
+        attributes ``pump_speed_rpm`` and ``source``, ``parameters`` if present, the others as they are.
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If the file does not exist or is not HDF5, a required dataset or a valve's position / LTS voltage
+        is missing, a dataset has no ``units`` attribute or a unit of the wrong dimension, is not 1-D or
+        not of the common length, holds a non-finite value (NaN is allowed in a measured file except in
+        ``time``), ``time`` is not strictly increasing, there are fewer than 10 samples, or ``source`` /
+        ``pump_speed_rpm`` is missing or invalid.
     """
     import h5py
 

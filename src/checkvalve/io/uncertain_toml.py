@@ -21,12 +21,48 @@ _FIELDS = {"value", "tolerance", "std", "unit", "distribution", "source"}
 
 
 def read_toml_document(path: str | Path) -> dict[str, Any]:
-    """Read a data TOML; a missing file or a syntax error is a :class:`DatasetError` naming it."""
+    """Read a data TOML; a missing file or a syntax error is a :class:`DatasetError` naming it.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file.
+
+    Returns
+    -------
+    dict of str to object
+        The document as :mod:`tomllib` parses it.
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If the file is missing or unreadable, or is not valid TOML.
+    """
     return read_toml(path, DatasetError, "file")
 
 
 def table(doc: dict, key: str, where: str) -> dict:
-    """The sub-table at dotted ``key`` (e.g. ``"manifolds.inlet"``); missing is an error naming it."""
+    """The sub-table at dotted ``key`` (e.g. ``"manifolds.inlet"``); missing is an error naming it.
+
+    Parameters
+    ----------
+    doc : dict
+        A TOML document (or table) as :func:`read_toml_document` returns it.
+    key : str
+        Dotted path of the table, each part a key of the table before it.
+    where : str
+        The file, for messages.
+
+    Returns
+    -------
+    dict
+        The table at ``key`` (the document's own object, not a copy).
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If a part of ``key`` is missing, or the value at ``key`` is not a table.
+    """
     node: Any = doc
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:
@@ -43,6 +79,41 @@ def uncertain_entry(
     """Read ``section[name]`` as an uncertain quantity with the dimension of ``unit``, converted to SI.
 
     ``key`` is the entry's full dotted name for messages; ``label`` the input's name (default ``name``).
+
+    Parameters
+    ----------
+    section : dict
+        The TOML table holding the entry.
+    name : str
+        The entry's key in ``section``: a bare number (exact, dimensionless units only) or a table
+        ``{ value, tolerance | std, unit, distribution, source }``.
+    key : str
+        The entry's full dotted name, for messages (e.g. ``"manifolds.inlet.length"``).
+    where : str
+        The file, for messages.
+    unit : str
+        The SI unit of the quantity; the entry's ``unit`` must have its dimension (it may be omitted
+        only for a dimensionless quantity).
+    label : str or None, optional
+        The returned input's name (default ``name``).
+
+    Returns
+    -------
+    checkvalve.uncertainty.UncertainInput
+        Value, ``tolerance`` (a +- bound) or ``std`` (a standard uncertainty) converted to ``unit``, and
+        the distribution (None: rectangular for a tolerance, normal for a standard uncertainty).
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If the entry is missing, not a number or table, has unknown fields, no ``value``, no or an
+        unknown or inconvertible unit, a non-numeric or negative number, an unknown distribution, or
+        a combination :class:`~checkvalve.uncertainty.UncertainInput` rejects.
+
+    References
+    ----------
+    JCGM 100:2008 (GUM), 4.3.7 (a +- bound read as a rectangular distribution, standard uncertainty
+    ``tolerance / sqrt(3)``) and 4.3.9 (triangular, ``tolerance / sqrt(6)``).
     """
     if name not in section:
         raise DatasetError(f"{where}: missing key {key!r}")

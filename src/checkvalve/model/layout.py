@@ -37,7 +37,18 @@ CONDITION_KEYS = ("condition.speed", "condition.charge_pressure", "condition.vo_
 
 
 def parameter_names(pset: ParameterSet) -> tuple[str, ...]:
-    """Names of the entries of the parameter vector, in order."""
+    """Names of the entries of the parameter vector, in order.
+
+    Parameters
+    ----------
+    pset : ParameterSet
+        The parameter set; its numeric entries other than the build-time ``model.*`` options are taken.
+
+    Returns
+    -------
+    tuple of str
+        Dotted TOML keys in the order of :meth:`ParameterSet.flat`, followed by :data:`CONDITION_KEYS`.
+    """
     numeric = [k for k, v in pset.flat().items() if not k.startswith("model.") and isinstance(v, float)]
     return (*numeric, *CONDITION_KEYS)
 
@@ -47,6 +58,25 @@ def parameter_vector(pset: ParameterSet, condition: OperatingCondition, vo_area:
 
     ``vo_area`` overrides the condition's ``(Cd A)_vo`` (needed when the condition fixes a target
     load pressure instead, and the simulator is solving for it).
+
+    Parameters
+    ----------
+    pset : ParameterSet
+        The parameter set (SI values).
+    condition : OperatingCondition
+        The operating condition: speed [rad/s], charge pressure [Pa] and, unless overridden, ``vo_area``.
+    vo_area : float or None, optional
+        ``(Cd A)_vo`` of the variable orifice [m^2]; None takes the condition's.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(len(parameter_names(pset)),)``, float, in the order of :func:`parameter_names`.
+
+    Raises
+    ------
+    ValueError
+        If neither ``vo_area`` nor the condition gives a VO area.
     """
     area = vo_area if vo_area is not None else condition.vo_area
     if area is None:
@@ -67,5 +97,23 @@ class ParameterView:
         return self.vector[self.names.index(key)]
 
     def valve(self, valve: str, key: str):
-        """A contact entry of one valve: ``view.valve("inlet", "k_seat")``."""
+        """A contact entry of one valve: ``view.valve("inlet", "k_seat")``.
+
+        Parameters
+        ----------
+        valve : {"inlet", "delivery"}
+            Which valve.
+        key : str
+            The contact entry, e.g. ``"k_seat"``, ``"c_stop"``, ``"x_stop"``.
+
+        Returns
+        -------
+        casadi.SX, casadi.MX or float
+            The entry ``valve.<valve>.<key>`` of the vector.
+
+        Raises
+        ------
+        ValueError
+            If the vector has no such entry.
+        """
         return self[f"valve.{valve}.{key}"]

@@ -69,7 +69,25 @@ class PumpModel:
 
 @functools.cache
 def build_pump_model(parameter_names: tuple[str, ...], options: ModelOptions) -> PumpModel:
-    """Assemble the pump ODE for the given parameter layout and options (cached)."""
+    """Assemble the pump ODE for the given parameter layout and options (cached).
+
+    Parameters
+    ----------
+    parameter_names : tuple of str
+        The parameter layout of :func:`checkvalve.model.layout.parameter_names` (hashable: the cache key).
+    options : ModelOptions
+        Build-time options (force terms, contact law, smoothing widths).
+
+    Returns
+    -------
+    PumpModel
+        The ODE, quadrature and output Functions of the six-state model and their symbols; the same
+        object for the same arguments.
+
+    References
+    ----------
+    Eqs. (1)-(24) and (26)-(27) of the seed paper.
+    """
     z = ca.SX.sym("z", len(STATE_NAMES))
     t = ca.SX.sym("t")
     p = ca.SX.sym("p", len(parameter_names))

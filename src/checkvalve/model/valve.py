@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from checkvalve.choices import VALVES
 from checkvalve.model.layout import ParameterView
 from checkvalve.parameters.schema import ModelOptions
 from checkvalve.physics import orifice, valve
@@ -14,13 +15,33 @@ from checkvalve.physics.kinematics import circle_area
 
 __all__ = ["VALVES", "FORCE_TERMS", "ACTIVE_CONTACTS", "orifice_flow", "disc_dynamics", "valve_only_model"]
 
-VALVES = ("inlet", "delivery")
 #: The force terms of Eq. (20) (with the steady flow force), as reported in the force budget.
 FORCE_TERMS = ("pressure", "spring", "contact", "stiction", "steady_flow", "transient_flow")
 
 
 def orifice_flow(x, dP, par: ParameterView, options: ModelOptions):
-    """Orifice flow through the valve curtain, Eqs. (21), (22 corrected), (26), (27) [m^3/s]."""
+    """Orifice flow through the valve curtain, Eqs. (21), (22 corrected), (26), (27) [m^3/s].
+
+    Parameters
+    ----------
+    x : casadi.SX or float
+        Disc lift [m].
+    dP : casadi.SX or float
+        Pressure drop in the valve's opening direction [Pa].
+    par : ParameterView
+        The parameter vector by name (``valve.d_port``, ``fluid.*``, ``discharge.*`` are used).
+    options : ModelOptions
+        Build-time options; ``dp_width`` [Pa] regularises ``|dP|``.
+
+    Returns
+    -------
+    casadi.SX or float
+        Orifice flow ``Q_o`` [m^3/s], positive forward.
+
+    References
+    ----------
+    Eqs. (21), (22) (corrected to the curtain area), (26) and (27) of the seed paper.
+    """
     A_o = valve.curtain_area(x, par["valve.d_port"])  # Eq. (22), corrected
     return orifice.wu_orifice_flow(
         A_o,
@@ -47,25 +68,47 @@ def disc_dynamics(
 
     Parameters
     ----------
-    x, v : disc position [m] and velocity [m/s].
-    dP : pressure drop in the valve's opening direction [Pa].
-    Q : valve flow [m^3/s], Eqs. (23)-(24): the orifice flow of :func:`orifice_flow` plus ``A_valve v``.
-    dQo_dt : the time derivative of the orifice flow along the trajectory [m^3/s^2] (for Eq. 19).
-    which : ``"inlet"`` or ``"delivery"``.
-    active_contact : None for Eq. (15) with its switches, or ``"seat"`` / ``"stop"`` for that branch
-        of Eq. (15) acting throughout (the disc is known to stay in that contact: no switch, so the
-        dynamics are smooth, which a Newton-based fit of a window of firm contact needs).
+    x : casadi.SX
+        Disc position [m].
+    v : casadi.SX
+        Disc velocity [m/s].
+    dP : casadi.SX
+        Pressure drop in the valve's opening direction [Pa].
+    Q : casadi.SX
+        Valve flow [m^3/s], Eqs. (23)-(24): the orifice flow of :func:`orifice_flow` plus ``A_valve v``.
+    dQo_dt : casadi.SX
+        The time derivative of the orifice flow along the trajectory [m^3/s^2] (for Eq. 19).
+    par : ParameterView
+        The parameter vector by name.
+    which : {"inlet", "delivery"}
+        The valve whose contact block (``valve.<which>.*``) is used.
+    options : ModelOptions
+        Build-time options: which force terms act, the contact law and its smoothing width.
+    active_contact : {None, "seat", "stop"}, optional
+        None for Eq. (15) with its switches, or ``"seat"`` / ``"stop"`` for that branch of Eq. (15)
+        acting throughout (the disc is known to stay in that contact: no switch, so the dynamics are
+        smooth, which a Newton-based fit of a window of firm contact needs).
 
     Returns
     -------
-    dict with ``F_<term>`` for every term of :data:`FORCE_TERMS`
-    (each computed whether or not it is switched on, for the force budget), ``F`` (the net force
-    that acts) and ``accel`` (dv/dt).
+    dict of str to casadi.SX
+        ``F_<term>`` [N] for every term of :data:`FORCE_TERMS` (each computed whether or not it is
+        switched on, for the force budget), ``F`` (the net force that acts) [N] and ``accel``
+        (dv/dt) [m/s^2].
+
+    Raises
+    ------
+    ValueError
+        If ``active_contact`` is not None, ``"seat"`` or ``"stop"``, or the contact law is unknown.
 
     Notes
     -----
     With the transient flow force on, ``-rho L dQ/dt`` with ``dQ/dt = dQ_o/dt + A_valve dv/dt`` is
     partly an added mass ``rho L A_valve``: ``dv/dt = (F_rest - rho L dQ_o/dt) / (m + rho L A_valve)``.
+
+    References
+    ----------
+    Eqs. (11)-(20) and (23)-(24) of the seed paper.
     """
     rho = par["fluid.rho"]
     m = par["valve.mass"]
@@ -131,6 +174,32 @@ def valve_only_model(
     uses), ``p`` the parameter vector of :func:`checkvalve.model.layout.parameter_names`.
     Outputs: ``zdot``, ``Q`` (valve flow) and ``F`` (net force). ``active_contact`` as in
     :func:`disc_dynamics`.
+
+    Parameters
+    ----------
+    names : tuple of str
+        The parameter layout, :func:`checkvalve.model.layout.parameter_names`.
+    options : ModelOptions
+        Build-time options of the model.
+    which : {"inlet", "delivery"}
+        The valve.
+    active_contact : {None, "seat", "stop"}, optional
+        A contact branch held active throughout, as in :func:`disc_dynamics`.
+
+    Returns
+    -------
+    casadi.Function
+        ``valve_ode_<which>[_<contact>]`` with inputs ``z`` (2,), ``u`` (2,), ``p`` (``len(names)``,) and
+        outputs ``zdot`` (2,) [m/s, m/s^2], ``Q`` [m^3/s] and ``F`` [N].
+
+    Raises
+    ------
+    ValueError
+        If ``which`` is not a valve of :data:`VALVES`, or ``active_contact`` is not allowed.
+
+    References
+    ----------
+    Eqs. (11)-(24) and (26)-(27) of the seed paper.
     """
     if which not in VALVES:
         raise ValueError(f"valve must be one of {VALVES}, not {which!r}")

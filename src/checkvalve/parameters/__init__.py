@@ -6,14 +6,9 @@ from checkvalve.parameters.conditions import (
     load_condition,
     vo_area_plausible_range,
 )
-from checkvalve.parameters.loader import (
-    load_parameters,
-    overlay_toml,
-    parameter_keys,
-    to_toml,
-    with_values,
-)
+from checkvalve.parameters.loader import load_parameters, parameter_keys, with_values
 from checkvalve.parameters.schema import ParameterSet
+from checkvalve.parameters.writer import overlay_toml, to_toml
 
 __all__ = [
     "OperatingCondition",

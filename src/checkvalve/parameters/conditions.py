@@ -4,6 +4,9 @@ A condition fixes the pump speed, the accumulator charge pressure and either ``v
 ``(Cd A)_vo``) or ``load_pressure_mean`` (a target for which the simulator solves ``(Cd A)_vo``).
 ``--set condition.KEY=VALUE`` overrides a field; setting one of ``vo_area`` and
 ``load_pressure_mean`` drops the other.
+
+The functions read the conditions from ``path``, a TOML file with a ``[conditions.NAME]`` table per
+condition; ``path = None`` reads the packaged ``conditions.toml`` (the paper's Table 5).
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ class OperatingCondition:
 
     @property
     def speed_rpm(self) -> float:
+        """Pump speed [rpm]."""
         return self.speed * 60.0 / (2.0 * 3.141592653589793)
 
     @property
@@ -69,13 +73,56 @@ def _document(path: str | Path | None) -> tuple[dict, str]:
 
 
 def condition_names(path: str | Path | None = None) -> list[str]:
-    """Names of the conditions in ``path`` (default: the packaged Table 5 conditions)."""
+    """Names of the conditions in ``path`` (default: the packaged Table 5 conditions).
+
+    Parameters
+    ----------
+    path : str, pathlib.Path or None, optional
+        The conditions file to list (module docstring); None for the packaged one.
+
+    Returns
+    -------
+    list of str
+        The condition names in file order, e.g. ``["baseline", "high_pressure", "high_speed"]``.
+
+    Raises
+    ------
+    ParameterError
+        If ``path`` is missing or not valid TOML.
+
+    References
+    ----------
+    Table 5 of the seed paper.
+    """
     doc, _ = _document(path)
     return list(doc.get("conditions", {}))
 
 
 def vo_area_plausible_range(path: str | Path | None = None) -> tuple[float, float]:
-    """Table 1's plausible range of ``(Cd A)_vo`` [m^2]; a solved value outside it is warned about."""
+    """Table 1's plausible range of ``(Cd A)_vo`` [m^2]; a solved value outside it is warned about.
+
+    Parameters
+    ----------
+    path : str, pathlib.Path or None, optional
+        The conditions file with the ``[vo_area_plausible]`` table (module docstring); None for the
+        packaged one.
+
+    Returns
+    -------
+    tuple of float
+        ``(min, max)`` of the ``[vo_area_plausible]`` table, converted to SI [m^2].
+
+    Raises
+    ------
+    ParameterError
+        If the file cannot be read or an end has a wrong type or unit.
+    KeyError
+        If the file has no ``[vo_area_plausible]`` table or it lacks ``min`` or ``max``.
+
+    References
+    ----------
+    Table 1 of the seed paper.
+    """
     doc, origin = _document(path)
     spec, typ = _specs()["condition.vo_area"]
     table = doc["vo_area_plausible"]
@@ -85,9 +132,34 @@ def vo_area_plausible_range(path: str | Path | None = None) -> tuple[float, floa
 def load_condition(name: str, sets: Iterable[str] = (), path: str | Path | None = None) -> OperatingCondition:
     """Load the named condition and apply ``condition.KEY=VALUE`` assignments.
 
-    Raises :class:`ParameterError` for an unknown name (listing the valid ones), an unknown key, a
-    bad unit or value, or a condition that fixes neither or both of ``vo_area`` and
-    ``load_pressure_mean``.
+    Setting one of ``vo_area`` and ``load_pressure_mean`` drops the other, so that a condition always
+    fixes exactly one of them.
+
+    Parameters
+    ----------
+    name : str
+        The condition, e.g. ``"baseline"``.
+    sets : iterable of str, optional
+        ``condition.KEY=VALUE`` assignments applied in order (see
+        :func:`checkvalve.parameters.loader.parse_assignment`); a bare number is read in the field's SI unit.
+    path : str, pathlib.Path or None, optional
+        The conditions file to load from (module docstring); None for the packaged one.
+
+    Returns
+    -------
+    OperatingCondition
+        The condition in SI units (speed [rad/s], pressures [Pa], ``vo_area`` [m^2]).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown name (listing the valid ones), an unknown key, a bad unit or value, or a condition
+        that fixes neither or both of ``vo_area`` and ``load_pressure_mean``, or lacks a speed or charge
+        pressure.
+
+    References
+    ----------
+    Table 5 of the seed paper.
     """
     doc, origin = _document(path)
     table = doc.get("conditions", {})

@@ -46,8 +46,6 @@ __all__ = [
     "apply_overlay",
     "convert_entry",
     "unknown_key_error",
-    "to_toml",
-    "overlay_toml",
     "with_values",
 ]
 
@@ -85,7 +83,23 @@ def parameter_keys() -> list[str]:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a parameter TOML; a missing file or a syntax error is a :class:`ParameterError` naming it."""
+    """Read a parameter TOML; a missing file or a syntax error is a :class:`ParameterError` naming it.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to read.
+
+    Returns
+    -------
+    dict
+        The parsed document.
+
+    Raises
+    ------
+    ParameterError
+        If the file is missing, unreadable or not valid TOML.
+    """
     return tomlfile.read_toml(path, ParameterError, "parameter file")
 
 
@@ -103,6 +117,22 @@ def _leaves(doc: Mapping[str, Any], prefix: str = "") -> Iterable[tuple[str, Any
 
 
 def unknown_key_error(key: str, valid: Iterable[str], origin: str) -> ParameterError:
+    """The error for a key that is not a parameter, with up to three close matches as a hint.
+
+    Parameters
+    ----------
+    key : str
+        The dotted key that was given.
+    valid : iterable of str
+        The keys that would have been accepted.
+    origin : str
+        Where the key came from (a file name, ``--set``, ``overlay``), named first in the message.
+
+    Returns
+    -------
+    ParameterError
+        The error, to be raised by the caller.
+    """
     close = difflib.get_close_matches(key, list(valid), n=3, cutoff=0.6)
     hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
     return ParameterError(f"{origin}: unknown key {key!r}{hint}")
@@ -121,6 +151,29 @@ def apply_overlay(
     or ``--set``), which error messages name.
 
     Keys under the top-level tables in ``ignore`` (``[meta]``) are descriptive and skipped.
+
+    Parameters
+    ----------
+    flat : dict
+        The entries so far, dotted key -> ``(SI value, source, origin)``; not modified.
+    doc : mapping
+        A (partial) parameter document with the layout of ``table1.toml``.
+    origin : str
+        The name of the document (file name or ``--set``).
+    specs : mapping, optional
+        Dotted key -> ``(Spec, type)`` of the keys allowed; default: every parameter key.
+    ignore : tuple of str, optional
+        Top-level tables that are skipped.
+
+    Returns
+    -------
+    dict
+        A new mapping with the entries of ``doc`` converted to SI and added or replaced.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown key (with close matches) or an entry of the wrong type or unit.
     """
     out = dict(flat)
     for key, node in _leaves(doc):
@@ -136,7 +189,33 @@ def apply_overlay(
 
 
 def convert_entry(key: str, node: Any, spec: Spec, typ: type, origin: str) -> Any:
-    """Convert one TOML entry (table, number, bool or string) to its SI value, checking type and unit."""
+    """Convert one TOML entry (table, number, bool or string) to its SI value, checking type and unit.
+
+    Parameters
+    ----------
+    key : str
+        The dotted key, for messages.
+    node : dict, float, int, bool or str
+        The entry: a ``{ value, unit, source }`` table or a bare value (a bare number is in the field's
+        SI unit).
+    spec : Spec
+        The field's specification (SI unit, allowed choices).
+    typ : type
+        The field's Python type: ``float``, ``bool`` or ``str``.
+    origin : str
+        Where the entry came from, for messages.
+
+    Returns
+    -------
+    float, bool or str
+        The value; a number converted to the field's SI unit.
+
+    Raises
+    ------
+    ParameterError
+        If the value has the wrong type, is not one of the allowed choices, or its unit is unknown or not
+        convertible to the field's unit.
+    """
     raw = node.get("value") if isinstance(node, dict) else node
     if typ is bool:
         if not isinstance(raw, bool):
@@ -166,6 +245,23 @@ def parse_assignment(text: str) -> tuple[str, Any]:
 
     ``VALUE`` is ``true``/``false``, a number (read in the key's SI unit), a number followed by a
     unit (``1.0 mm``, ``2.2e-7 m^2``) or a word (an option such as ``unilateral``).
+
+    Parameters
+    ----------
+    text : str
+        The assignment, e.g. ``"valve.delivery.k_seat=2e6"`` or ``"valve.x_preload=1.0 mm"``.
+
+    Returns
+    -------
+    key : str
+        The dotted key, stripped (not checked here).
+    entry : bool, float, dict or str
+        ``True``/``False``, a bare number, a ``{"value": number, "unit": unit}`` table or the word.
+
+    Raises
+    ------
+    ParameterError
+        If there is no ``=`` or either side is empty.
     """
     if "=" not in text:
         raise ParameterError(f"--set {text!r}: expected KEY=VALUE, e.g. valve.delivery.k_seat=2e6")
@@ -266,15 +362,27 @@ def load_parameters(
 
     Parameters
     ----------
-    base : path of a complete parameter TOML, or None for the packaged ``table1.toml``.
-    overlays : partial TOML files applied in order; each may replace any entry.
-    sets : ``KEY=VALUE`` strings applied last (see :func:`parse_assignment`).
+    base : str, pathlib.Path or None, optional
+        Path of a complete parameter TOML, or None for the packaged ``table1.toml``.
+    overlays : iterable of str or pathlib.Path, optional
+        Partial TOML files applied in order; each may replace any entry.
+    sets : iterable of str, optional
+        ``KEY=VALUE`` strings applied last (see :func:`parse_assignment`).
+
+    Returns
+    -------
+    ParameterSet
+        The validated parameter set, SI values, each entry with its source.
 
     Raises
     ------
     ParameterError
         Unknown key (with close matches), wrong type or unit, value outside its range, or a failed
         cross-check. The message names the file (or ``--set``), the key and what was expected.
+
+    References
+    ----------
+    Table 1 of the seed paper; the cross-checks use Eqs. (3) and (27).
     """
     if base is None:
         doc, origin = _packaged(DEFAULT_PARAMETER_FILE)
@@ -293,6 +401,25 @@ def with_values(pset: ParameterSet, values: Mapping[str, float], origin: str) ->
     """``pset`` with some numeric entries replaced (dotted key -> SI value), validated like a file.
 
     ``origin`` becomes the source of the replaced entries and is named by the errors.
+
+    Parameters
+    ----------
+    pset : ParameterSet
+        The parameter set to start from.
+    values : mapping of str to float
+        Dotted key -> new SI value.
+    origin : str
+        The source recorded for the new values (e.g. a fit's name).
+
+    Returns
+    -------
+    ParameterSet
+        A new, validated parameter set.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown key, a value outside its range or a failed cross-check.
     """
     flat = {key: (value, pset.source(key), origin) for key, value in pset.flat().items()}
     for key, value in values.items():
@@ -300,51 +427,3 @@ def with_values(pset: ParameterSet, values: Mapping[str, float], origin: str) ->
             raise unknown_key_error(key, _SPECS, origin)
         flat[key] = (float(value), origin, origin)
     return _build(flat, origin)
-
-
-# ----------------------------------------------------------------------------------------------
-# writing
-# ----------------------------------------------------------------------------------------------
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    return repr(float(value))
-
-
-def _entry_line(name: str, value: Any, spec: Spec, source: str) -> str:
-    if isinstance(value, (bool, str)):
-        return f"{name} = {_toml_value(value)}"
-    shown = float(f"{units.from_si(value, spec.display):.12g}")
-    src = f", source = {_toml_value(source)}" if source else ""
-    unit = f", unit = {_toml_value(spec.display)}" if spec.display not in ("", "1") else ""
-    return f"{name} = {{ value = {shown!r}{unit}{src} }}"
-
-
-def to_toml(p: ParameterSet) -> str:
-    """The complete parameter set as TOML text (loadable by :func:`load_parameters`)."""
-    lines = ["# checkvalve parameter set (values in display units; every entry says its source)"]
-    for attr, (block, cls) in BLOCKS.items():
-        obj = getattr(p, attr)
-        lines += ["", f"[{block}]"]
-        for f in dataclasses.fields(cls):
-            key = f"{block}.{f.name}"
-            lines.append(_entry_line(f.name, getattr(obj, f.name), spec_of(f), p.source(key)))
-    return "\n".join(lines) + "\n"
-
-
-def overlay_toml(values: Mapping[str, float], source: str, header: str = "") -> str:
-    """A partial parameter file setting ``values`` (dotted key -> SI value), each with ``source``."""
-    by_block: dict[str, list[str]] = {}
-    for key, value in values.items():
-        if key not in _SPECS:
-            raise unknown_key_error(key, _SPECS, "overlay")
-        block, _, name = key.rpartition(".")
-        by_block.setdefault(block, []).append(_entry_line(name, value, _SPECS[key][0], source))
-    lines = [f"# {line}" for line in header.splitlines()] if header else []
-    for block, entries in by_block.items():
-        lines += ["", f"[{block}]", *entries]
-    return "\n".join(lines).lstrip("\n") + "\n"

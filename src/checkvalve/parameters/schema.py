@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from checkvalve.choices import VALVES
 from checkvalve.physics.kinematics import circle_area
 from checkvalve.physics.valve import CONTACT_LAWS
 
@@ -61,16 +62,44 @@ class Spec:
     allow_inf: bool = False
 
     def range_text(self) -> str:
+        """The allowed range as text, e.g. ``"0 < value <= 1"`` (``"value"`` when unbounded)."""
         lo = f"{self.gt} < " if self.gt is not None else f"{self.ge} <= " if self.ge is not None else ""
         hi = f" < {self.lt}" if self.lt is not None else f" <= {self.le}" if self.le is not None else ""
         return f"{lo}value{hi}"
 
     def describe_violation(self, key: str, value: float) -> str:
-        """``key = value unit is outside the allowed range ...`` for error messages."""
+        """``key = value unit is outside the allowed range ...`` for error messages.
+
+        Parameters
+        ----------
+        key : str
+            The dotted key of the field.
+        value : float
+            The rejected SI value.
+
+        Returns
+        -------
+        str
+            The sentence, with the SI unit and :meth:`range_text`.
+        """
         unit = f" {self.unit}" if self.unit not in ("", "1") else ""
         return f"{key} = {value:g}{unit} is outside the allowed range {self.range_text()}"
 
     def admits(self, value: float) -> bool:
+        """Whether ``value`` is inside the allowed range.
+
+        NaN is never admitted, infinity only as an open upper end (``allow_inf`` and positive).
+
+        Parameters
+        ----------
+        value : float
+            The SI value to check.
+
+        Returns
+        -------
+        bool
+            True when every bound (``gt``, ``ge``, ``lt``, ``le``) holds.
+        """
         if math.isnan(value) or (math.isinf(value) and not (self.allow_inf and value > 0)):
             return False
         return not (
@@ -82,7 +111,28 @@ class Spec:
 
 
 def quantity(unit, symbol, description, display=None, *, default=dataclasses.MISSING, **bounds):
-    """A dataclass field holding an SI value, with its :class:`Spec` in the metadata."""
+    """A dataclass field holding an SI value, with its :class:`Spec` in the metadata.
+
+    Parameters
+    ----------
+    unit : str
+        SI unit of the value (a :mod:`pint` expression, ``"1"`` for dimensionless).
+    symbol : str
+        The paper's symbol, or ``""``.
+    description : str
+        What the value is, for messages and the report.
+    display : str or None, optional
+        Unit used when the value is shown or written to TOML; None for ``unit``.
+    default : object, optional
+        The field's default; none when omitted (the field is required).
+    **bounds
+        ``gt``, ``ge``, ``lt``, ``le``, ``choices`` or ``allow_inf`` of :class:`Spec`.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, with ``metadata["spec"]`` set.
+    """
     spec = Spec(unit, symbol, description, display or unit, **bounds)
     return field(default=default, metadata={"spec": spec})
 
@@ -92,7 +142,23 @@ def _opt(description, choices=None):
 
 
 def spec_of(f: dataclasses.Field) -> Spec:
-    """The :class:`Spec` of a dataclass field."""
+    """The :class:`Spec` of a dataclass field.
+
+    Parameters
+    ----------
+    f : dataclasses.Field
+        A field made by :func:`quantity` (or the options helper).
+
+    Returns
+    -------
+    Spec
+        ``f.metadata["spec"]``.
+
+    Raises
+    ------
+    KeyError
+        If the field carries no spec.
+    """
     return f.metadata["spec"]
 
 
@@ -212,12 +278,40 @@ class ParameterSet:
     sources: tuple[tuple[str, str], ...] = ()
 
     def valve(self, name: str) -> ValveContact:
-        """The contact block of ``"inlet"`` or ``"delivery"``."""
-        if name not in ("inlet", "delivery"):
-            raise ValueError(f"valve must be 'inlet' or 'delivery', not {name!r}")
+        """The contact block of ``"inlet"`` or ``"delivery"``.
+
+        Parameters
+        ----------
+        name : {"inlet", "delivery"}
+            The valve.
+
+        Returns
+        -------
+        ValveContact
+            Its seat and stop values (Eq. 15).
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is not a valve.
+        """
+        if name not in VALVES:
+            raise ValueError(f"valve must be {' or '.join(map(repr, VALVES))}, not {name!r}")
         return getattr(self, name)
 
     def source(self, key: str) -> str:
+        """Where the entry ``key`` came from ("paper Table 1", an overlay's name, ``--set``).
+
+        Parameters
+        ----------
+        key : str
+            Dotted key, e.g. ``"valve.inlet.k_seat"``.
+
+        Returns
+        -------
+        str
+            The recorded source, or ``""`` when none was recorded.
+        """
         return dict(self.sources).get(key, "")
 
     def flat(self) -> dict[str, Any]:

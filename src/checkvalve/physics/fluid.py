@@ -37,15 +37,28 @@ def effective_bulk_modulus(P, beta, P_o, gamma, R):
 
     Parameters
     ----------
-    P : pressure [Pa]; values below :data:`P_FLOOR` are evaluated at the floor.
-    beta : bulk modulus of air-free oil [Pa].
-    P_o : atmospheric pressure [Pa].
-    gamma : ratio of specific heats of air [1].
-    R : air volume fraction at atmospheric pressure [1] (a fraction, 0.01 in Table 1, not a percentage).
+    P : float, numpy.ndarray or casadi.SX/MX/DM
+        Absolute pressure [Pa], any shape; values below :data:`P_FLOOR` are evaluated at the floor.
+    beta : float
+        Bulk modulus of air-free oil [Pa].
+    P_o : float
+        Atmospheric pressure [Pa].
+    gamma : float
+        Ratio of specific heats of air [1].
+    R : float
+        Air volume fraction at atmospheric pressure [1] (a fraction, 0.01 in Table 1, not a percentage).
 
     Returns
     -------
-    beta_eff [Pa]. Tends to ``beta`` at high pressure and to ``gamma * P`` as ``P -> 0``.
+    float, numpy.ndarray or casadi.SX/MX/DM
+        ``beta_eff`` [Pa], same shape as ``P``. Tends to ``beta`` at high pressure and to
+        ``gamma * P`` as ``P -> 0``.
+
+    References
+    ----------
+    Eq. (2) of the seed paper.
+    Cho, B.H., Lee, H.W. and Oh, J.S., 2002. Estimation technique of air content in automatic transmission
+    fluid by measuring effective bulk modulus. International Journal of Automotive Technology, 3 (2), 57-61.
     """
     P = bk.fmax(P, P_FLOOR)
     a = bk.exp(bk.log(P / P_o) / gamma + (P_o - P) / beta)  # (P/P_o)^(1/gamma) e^((P_o-P)/beta)
@@ -60,8 +73,26 @@ def chamber_pressure_rate(beta_eff, V, Q_in, Q_out, dVdt):
     For the pump cylinder, ``Q_in = Q_inlet`` (Eq. 23), ``Q_out = Q_delivery`` (Eq. 24) and
     ``dVdt`` is Eq. (4). Leakage is neglected, as in the paper.
 
+    Parameters
+    ----------
+    beta_eff : float, numpy.ndarray or casadi.SX/MX/DM
+        Effective bulk modulus of the oil in the volume [Pa] (:func:`effective_bulk_modulus`).
+    V : float, numpy.ndarray or casadi.SX/MX/DM
+        Volume of the chamber [m^3].
+    Q_in : float, numpy.ndarray or casadi.SX/MX/DM
+        Volumetric flow into the chamber [m^3/s].
+    Q_out : float, numpy.ndarray or casadi.SX/MX/DM
+        Volumetric flow out of the chamber [m^3/s].
+    dVdt : float, numpy.ndarray or casadi.SX/MX/DM
+        Rate of change of the chamber volume [m^3/s].
+
     Returns
     -------
-    dP/dt [Pa/s].
+    float, numpy.ndarray or casadi.SX/MX/DM
+        ``dP/dt`` [Pa/s], broadcast over the arguments.
+
+    References
+    ----------
+    Eq. (1) of the seed paper.
     """
     return beta_eff / V * (Q_in - Q_out - dVdt)  # Eq. (1)

@@ -62,17 +62,73 @@ def orifice_flow(Cd, A_o, dP, rho):
 
     Used where ``Cd`` is known (e.g. computing Cd from bench data). The pump model uses
     :func:`wu_orifice_flow`, which solves this together with Eq. (27).
+
+    Parameters
+    ----------
+    Cd : float, numpy.ndarray or casadi.SX/MX/DM
+        Discharge coefficient [1].
+    A_o : float, numpy.ndarray or casadi.SX/MX/DM
+        Orifice area [m^2].
+    dP : float, numpy.ndarray or casadi.SX/MX/DM
+        Pressure drop across the orifice [Pa], signed.
+    rho : float
+        Oil density [kg/m^3].
+
+    Returns
+    -------
+    float, numpy.ndarray or casadi.SX/MX/DM
+        Orifice flow ``Q_o`` [m^3/s], with the sign of ``dP``; arrays broadcast.
+
+    References
+    ----------
+    Eq. (21) of the seed paper.
     """
     return Cd * A_o * bk.sqrt(2.0 * bk.fabs(dP) / rho) * bk.if_else(dP >= 0, 1.0, -1.0)  # Eq. (21)
 
 
 def measured_discharge_coefficient(Q_o, A_o, dP, rho):
-    """Discharge coefficient from a flow-bench point, Eq. (25): ``Cd = Q_o / (A_o sqrt(2 dP / rho))``."""
+    """Discharge coefficient from a flow-bench point, Eq. (25): ``Cd = Q_o / (A_o sqrt(2 dP / rho))``.
+
+    Parameters
+    ----------
+    Q_o : float, numpy.ndarray or casadi.SX/MX/DM
+        Measured flow [m^3/s].
+    A_o : float, numpy.ndarray or casadi.SX/MX/DM
+        Orifice (curtain) area at the measured lift [m^2].
+    dP : float, numpy.ndarray or casadi.SX/MX/DM
+        Measured pressure drop [Pa]; positive.
+    rho : float
+        Oil density [kg/m^3].
+
+    Returns
+    -------
+    float, numpy.ndarray or casadi.SX/MX/DM
+        Discharge coefficient [1], one per bench point (arrays broadcast).
+
+    References
+    ----------
+    Eq. (25) of the seed paper.
+    """
     return Q_o / (A_o * bk.sqrt(2.0 * dP / rho))  # Eq. (25)
 
 
 def reynolds_coefficient(rho, mu, d_port):
-    """``k_Re = Re / |Q_o| = 4 rho / (mu P)`` with the perimeter ``P = 2 pi d_port`` [s/m^3], Eq. (26)."""
+    """``k_Re = Re / |Q_o| = 4 rho / (mu P)`` with the perimeter ``P = 2 pi d_port`` [s/m^3], Eq. (26).
+
+    Parameters
+    ----------
+    rho, mu, d_port : float, numpy.ndarray or casadi.SX/MX/DM
+        Oil density and dynamic viscosity, and the valve port diameter (module legend).
+
+    Returns
+    -------
+    float, numpy.ndarray or casadi.SX/MX/DM
+        ``k_Re`` [s/m^3], the Reynolds number per unit flow.
+
+    References
+    ----------
+    Eq. (26) of the seed paper.
+    """
     return 4.0 * rho / (mu * 2.0 * math.pi * d_port)  # Eq. (26)
 
 
@@ -81,6 +137,22 @@ def reynolds_number(Q_o, rho, mu, d_port):
 
     The perimeter is twice the port circumference; with the curtain area ``pi d_port x`` the
     hydraulic diameter ``4 A_o / P`` is the parallel-plate value ``2 x``.
+
+    Parameters
+    ----------
+    Q_o : float, numpy.ndarray or casadi.SX/MX/DM
+        Valve flow [m^3/s], signed (its magnitude is used).
+    rho, mu, d_port : float, numpy.ndarray or casadi.SX/MX/DM
+        Oil density and dynamic viscosity, and the valve port diameter (module legend).
+
+    Returns
+    -------
+    float, numpy.ndarray or casadi.SX/MX/DM
+        Reynolds number [1], non-negative, shape of ``Q_o``.
+
+    References
+    ----------
+    Eq. (26) of the seed paper.
     """
     return reynolds_coefficient(rho, mu, d_port) * bk.fabs(Q_o)  # Eq. (26)
 
@@ -92,6 +164,24 @@ def wu_discharge_coefficient(Re, Cd_inf, A, B, C):
     ``A expm1(-B s) - (Cd_inf + A) expm1(-C s)`` with ``s = sqrt(Re)``, which is the same expression
     but makes ``Cd(0) = 0`` exact (Eq. 28's constants sum to zero by construction of the form).
     Eq. (28) is the paper's fit: ``Cd_inf = 0.7864, A = -0.8738, B = 0.1058, C = 0.9505``.
+
+    Parameters
+    ----------
+    Re : float, numpy.ndarray or casadi.SX/MX/DM
+        Reynolds number [1]; negative values are treated as 0.
+    Cd_inf, A, B, C : float or casadi.SX/MX
+        Coefficients of Eq. (27) (module legend); Eq. (28) gives the paper's values.
+
+    Returns
+    -------
+    float, numpy.ndarray or casadi.SX/MX/DM
+        Discharge coefficient [1], shape of ``Re``.
+
+    References
+    ----------
+    Eqs. (27)-(28) of the seed paper.
+    Wu, D., Burton, R. and Schoenau, G., 2002. An empirical discharge coefficient model for orifice flow.
+    International Journal of Fluid Power, 3 (3), 13-19.
     """
     s = bk.sqrt(bk.fmax(Re, 0.0))
     return A * bk.expm1(-B * s) - (Cd_inf + A) * bk.expm1(-C * s)  # Eq. (27)
@@ -105,6 +195,22 @@ def wu_reynolds_elasticity(Re, Cd_inf, A, B, C):
 
     Used to propagate a flow-rate error, which moves both Cd (Eq. 25) and Re (Eq. 26), into the
     residual of a Cd fit.
+
+    Parameters
+    ----------
+    Re : float, numpy.ndarray or casadi.SX/MX/DM
+        Reynolds number [1], as for :func:`wu_discharge_coefficient`.
+    Cd_inf, A, B, C : float or casadi.SX/MX
+        Coefficients of Eq. (27) (module legend); Eq. (28) gives the paper's values.
+
+    Returns
+    -------
+    float, numpy.ndarray or casadi.SX/MX/DM
+        The elasticity ``Re dCd/dRe`` [1], shape of ``Re``.
+
+    References
+    ----------
+    Eqs. (25)-(27) of the seed paper.
     """
     s = bk.sqrt(bk.fmax(Re, 0.0))
     return 0.5 * s * (-A * B * bk.exp(-B * s) + (Cd_inf + A) * C * bk.exp(-C * s))
@@ -114,6 +220,20 @@ def wu_low_reynolds_slope(Cd_inf, A, B, C):
     """``c1 = dCd/d sqrt(Re)`` at ``Re = 0`` for Eq. (27): ``-A B + (Cd_inf + A) C``.
 
     Must be positive for the valve flow to be defined (Cd rises from zero).
+
+    Parameters
+    ----------
+    Cd_inf, A, B, C : float or casadi.SX/MX
+        Coefficients of Eq. (27) (module legend); Eq. (28) gives the paper's values.
+
+    Returns
+    -------
+    float or casadi.SX/MX
+        The slope ``c1`` [1].
+
+    References
+    ----------
+    Eq. (27) of the seed paper.
     """
     return -A * B + (Cd_inf + A) * C
 
@@ -128,13 +248,28 @@ def wu_orifice_flow(A_o, dP, rho, mu, d_port, Cd_inf, A, B, C, dp_width, steps=F
 
     Parameters
     ----------
-    A_o : orifice area [m^2] (>= 0).
-    dP : pressure drop [Pa], positive for flow in the valve's forward direction.
-    rho, mu : density [kg/m^3] and viscosity [Pa s].
-    d_port : port diameter [m] (perimeter of Eq. 26).
-    Cd_inf, A, B, C : coefficients of Eq. (27).
-    dp_width : regularisation width of ``|dP|`` [Pa].
-    steps : number of unrolled Newton steps.
+    A_o : float, numpy.ndarray or casadi.SX/MX/DM
+        Orifice area [m^2] (>= 0); for a disc valve the curtain area, Eq. (22).
+    dP : float, numpy.ndarray or casadi.SX/MX/DM
+        Pressure drop [Pa], positive for flow in the valve's forward direction.
+    rho, mu, d_port : float
+        Oil density and dynamic viscosity, and the port diameter of Eq. (26)'s perimeter
+        (module legend).
+    Cd_inf, A, B, C : float or casadi.SX/MX
+        Coefficients of Eq. (27) (module legend); Eq. (28) gives the paper's values.
+    dp_width : float
+        Regularisation width of ``|dP|`` [Pa]; 0 gives the exact ``|dP|``.
+    steps : int, optional
+        Number of unrolled Newton steps (default :data:`FLOW_NEWTON_STEPS`).
+
+    Returns
+    -------
+    float, numpy.ndarray or casadi.SX/MX/DM
+        Valve flow ``Q_o`` [m^3/s], with the sign of ``dP``; ``A_o`` and ``dP`` broadcast.
+
+    References
+    ----------
+    Eqs. (21), (26) and (27) of the seed paper.
     """
     k_re = reynolds_coefficient(rho, mu, d_port)
     K = k_re * A_o * bk.sqrt(2.0 * bk.smooth_abs(dP, dp_width) / rho)
@@ -158,6 +293,25 @@ def wu_flow_residual(Cd_inf, A, B, C, K_max=1e7, n=400):
     Evaluated on a logarithmic grid of ``K`` from 1e-6 to ``K_max`` with numpy; used to validate a
     coefficient set before it reaches the model (a set for which the fixed number of steps does
     not converge, or Cd is not positive, is rejected). Returns ``inf`` where the iteration breaks down.
+
+    Parameters
+    ----------
+    Cd_inf, A, B, C : float
+        Coefficients of Eq. (27) [1].
+    K_max : float, optional
+        Upper end of the grid of ``K = k_Re A_o sqrt(2 |dP| / rho)`` [1].
+    n : int, optional
+        Number of grid points.
+
+    Returns
+    -------
+    float
+        The largest relative residual [1], or ``math.inf`` when the iteration gives a non-finite or
+        non-positive flow anywhere on the grid.
+
+    References
+    ----------
+    Eqs. (21), (26) and (27) of the seed paper.
     """
     K = np.logspace(-6, math.log10(K_max), n)
     rho, mu, d_port = 1.0, 1.0, 4.0 / (2.0 * math.pi)  # makes k_Re = 1, so K = A_o sqrt(2|dP|)

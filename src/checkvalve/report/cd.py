@@ -1,24 +1,38 @@
-"""Figures of a discharge-coefficient calibration (reads a :class:`~checkvalve.estimation.cd.CdFit`)."""
+"""Figures of a discharge-coefficient calibration (reads a :class:`~checkvalve.estimation.cd.CdFit`).
+
+Each function draws a new :class:`matplotlib.figure.Figure`, not managed by pyplot (nothing to close).
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from checkvalve.estimation.cd import CdFit, opening_groups, wu_model
+from checkvalve.estimation.cd import CdFit, eq28_coefficients, opening_groups, wu_model
 from checkvalve.physics.orifice import wu_discharge_coefficient
-from checkvalve.report.figures import pyplot
 
-__all__ = ["plot_cd_fit", "plot_cd_residuals", "EQ28"]
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-#: the paper's correlation, drawn for comparison
-EQ28 = (0.7864, -0.8738, 0.1058, 0.9505)
+__all__ = ["cd_fit_figure", "cd_residuals_figure"]
 
 
-def plot_cd_fit(result: CdFit, path: str | Path) -> Path:
-    """Cd against Re: points by opening, the fit with 95 % confidence and prediction bands, Eq. 28."""
-    plt = pyplot()
+def cd_fit_figure(result: CdFit) -> Figure:
+    """Cd against Re: points by opening, the fit with 95 % confidence and prediction bands, Eq. 28.
+
+    Parameters
+    ----------
+    result : CdFit
+        The calibration whose points, fit and bands are drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis: Cd over Re with the bands, the paper's curve and the data range.
+    """
+    from matplotlib.figure import Figure
+
     lo, hi = result.reynolds_range
     re = np.linspace(0.0, hi * 1.15, 300)
     pred = result.fit.predict(re, 0.95)
@@ -26,13 +40,14 @@ def plot_cd_fit(result: CdFit, path: str | Path) -> Path:
     # scales, so the band uses the median Cd standard deviation of the data
     sigma_new = np.median(result.cd_sigma) * np.sqrt(result.chi2_reduced if not result.fit.absolute_sigma else 1.0)
     band = result.fit.predict(re, 0.95, sigma_new=sigma_new)["prediction"]
-    fig, ax = plt.subplots(figsize=(7.5, 5))
+    fig = Figure(figsize=(7.5, 5))
+    ax = fig.subplots()
     ax.fill_between(re, band[0], band[1], color="0.88", label="95 % prediction band")
     ax.fill_between(
         re, pred["confidence"][0], pred["confidence"][1], color="tab:blue", alpha=0.3, label="95 % confidence band"
     )
     ax.plot(re, pred["y"], color="tab:blue", lw=2, label="fit (Eq. 27)")
-    ax.plot(re, wu_discharge_coefficient(re, *EQ28), "k--", lw=1.2, label="paper Eq. 28")
+    ax.plot(re, wu_discharge_coefficient(re, *eq28_coefficients()), "k--", lw=1.2, label="paper Eq. 28")
     for g in opening_groups(result.opening):
         ax.errorbar(
             result.reynolds[g],
@@ -54,16 +69,27 @@ def plot_cd_fit(result: CdFit, path: str | Path) -> Path:
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title("Discharge coefficient calibration")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return fig
 
 
-def plot_cd_residuals(result: CdFit, path: str | Path) -> Path:
-    """Normalised residuals ``(Cd - fit) / sigma`` against Re, by opening."""
-    plt = pyplot()
+def cd_residuals_figure(result: CdFit) -> Figure:
+    """Normalised residuals ``(Cd - fit) / sigma`` against Re, by opening.
+
+    Parameters
+    ----------
+    result : CdFit
+        The calibration whose normalised residuals are drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis of normalised residuals with the +-2 sigma lines.
+    """
+    from matplotlib.figure import Figure
+
     z = (result.cd - wu_model(result.reynolds, result.fit.values)) / result.cd_sigma
-    fig, ax = plt.subplots(figsize=(7.5, 3.5))
+    fig = Figure(figsize=(7.5, 3.5))
+    ax = fig.subplots()
     for g in opening_groups(result.opening):
         ax.plot(result.reynolds[g], z[g], "o", ms=4, label=f"x = {result.opening[g[0]] * 1e3:.2f} mm")
     ax.axhline(0, color="k", lw=0.8)
@@ -74,6 +100,4 @@ def plot_cd_residuals(result: CdFit, path: str | Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=4)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return fig

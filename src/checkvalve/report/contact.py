@@ -1,15 +1,25 @@
-"""Figures of a contact fit: measured against fitted positions, residuals, profile likelihoods."""
+"""Figures of a contact fit: measured against fitted positions, residuals, profile likelihoods.
+
+Each function draws a new :class:`matplotlib.figure.Figure`, not managed by pyplot (nothing to close).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from checkvalve.estimation.contact import FREE_PARAMETERS, ContactFit
-from checkvalve.report.figures import pyplot
 
-__all__ = ["plot_contact_positions", "plot_contact_residuals", "plot_profiles"]
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "contact_positions_figure",
+    "contact_residuals_figure",
+    "profiles_figure",
+]
 
 _ZOOM_DEG = 25.0
 
@@ -20,12 +30,25 @@ def _first_revolution(e):
     return np.arange(0, wraps[0] + 1) if wraps.size else np.arange(e.angle_deg.size)
 
 
-def plot_contact_positions(fit: ContactFit, path: str | Path) -> Path:
+def contact_positions_figure(fit: ContactFit) -> Figure:
     """Per experiment: the first revolution over crank angle, and zooms on the start (closing) and the
-    end (the rise before opening) of its first seat window. Fitted samples are the windows of firm contact."""
-    plt = pyplot()
+    end (the rise before opening) of its first seat window. Fitted samples are the windows of firm contact.
+
+    Parameters
+    ----------
+    fit : ContactFit
+        The fit whose experiments and fitted positions are drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One row of three panels per experiment: the revolution and the two zooms.
+    """
+    from matplotlib.figure import Figure
+
     n = len(fit.experiments)
-    fig, axes = plt.subplots(n, 3, figsize=(14, 3.6 * n), squeeze=False, gridspec_kw={"width_ratios": [2, 1, 1]})
+    fig = Figure(figsize=(14, 3.6 * n))
+    axes = fig.subplots(n, 3, squeeze=False, gridspec_kw={"width_ratios": [2, 1, 1]})
     for row, (e, model) in enumerate(zip(fit.experiments, fit.fitted_positions, strict=True)):
         rev = _first_revolution(e)
         seat = [w for w in e.windows if w.contact in ("seat", "switched") and w.start <= rev[-1]]
@@ -49,15 +72,26 @@ def plot_contact_positions(fit: ContactFit, path: str | Path) -> Path:
                     ax.set_ylim((lo - pad) * 1e3, (hi + pad) * 1e3)
                 ax.set_title("closing: window start" if col == 1 else "before opening: window end")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return Path(path)
+    return fig
 
 
-def plot_contact_residuals(fit: ContactFit, path: str | Path) -> Path:
-    """Measured minus fitted position [um] over crank angle, at the fitted samples."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(10, 3.5))
+def contact_residuals_figure(fit: ContactFit) -> Figure:
+    """Measured minus fitted position [um] over crank angle, at the fitted samples.
+
+    Parameters
+    ----------
+    fit : ContactFit
+        The fit whose residuals at the fitted samples are drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis with the residuals of every experiment and their rms in the title.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 3.5))
+    ax = fig.subplots()
     for e, model in zip(fit.experiments, fit.fitted_positions, strict=True):
         ok = np.isfinite(model)
         ax.plot(e.angle_deg[ok], (e.position[ok] - model[ok]) * 1e6, ".", ms=2, label=Path(e.source).name)
@@ -68,16 +102,27 @@ def plot_contact_residuals(fit: ContactFit, path: str | Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return Path(path)
+    return fig
 
 
-def plot_profiles(fit: ContactFit, path: str | Path) -> Path:
-    """The profile likelihood of each free parameter (delta chi-square), with the 95 % threshold."""
-    plt = pyplot()
+def profiles_figure(fit: ContactFit) -> Figure:
+    """The profile likelihood of each free parameter (delta chi-square), with the 95 % threshold.
+
+    Parameters
+    ----------
+    fit : ContactFit
+        The fit whose profile likelihoods are drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per profiled parameter, titled with its identifiability.
+    """
+    from matplotlib.figure import Figure
+
     params = [p for p in fit.parameters if p.profile]
-    fig, axes = plt.subplots(1, max(len(params), 1), figsize=(3.8 * max(len(params), 1), 3.4), squeeze=False)
+    fig = Figure(figsize=(3.8 * max(len(params), 1), 3.4))
+    axes = fig.subplots(1, max(len(params), 1), squeeze=False)
     from scipy import stats
 
     threshold = float(stats.chi2.ppf(fit.settings.level, 1)) * max(1.0, fit.chi2_reduced)
@@ -86,7 +131,7 @@ def plot_profiles(fit: ContactFit, path: str | Path) -> Path:
         ax.plot(v, d, "o-", ms=3)
         ax.axhline(threshold, color="tab:red", ls="--", lw=1, label="95 % threshold")
         ax.axvline(p.value, color="0.5", lw=0.8)
-        if FREE_PARAMETERS[p.name][0] == "log" and np.max(v) > 3 * np.min(v):
+        if FREE_PARAMETERS[p.name].scale == "log" and np.max(v) > 3 * np.min(v):
             ax.set_xscale("log")
         else:
             ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
@@ -96,6 +141,4 @@ def plot_profiles(fit: ContactFit, path: str | Path) -> Path:
         ax.set_title(p.identifiability.replace("_", " "), fontsize=10)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return Path(path)
+    return fig

@@ -39,87 +39,102 @@ def _summary(stages: Mapping) -> dict[str, dict[str, str]]:
     out: dict[str, dict[str, str]] = {}
     for name, st in stages.items():
         d = st.data
-        if not st.ok or not d:
+        if not st.ok or d is None:
             out[f"{name}"] = {"value": st.status + (f": {st.message}" if st.message else ""), "source": name}
             continue
         if st.kind == "import":
-            invalid = sum(c["nonfinite"] + c["saturated"] + c["outside"] for c in d["channels"].values())
-            how = "estimated" if d["pump_speed_estimated"] else "from the map"
+            s = d.summary
+            invalid = sum(c.nonfinite + c.saturated + c.outside for c in s.channels)
+            how = "estimated" if s.pump_speed_estimated else "from the map"
             out[f"rig recording, {name}"] = {
-                "value": f"{d['samples']} samples at {d['sample_rate_hz']:.5g} Hz, {d['pump_speed_rpm']:.5g} rpm "
+                "value": f"{s.samples} samples at {s.sample_rate:.5g} Hz, {s.pump_speed_rpm:.5g} rpm "
                 f"({how}); {invalid} invalid channel samples (NaN)",
                 "source": name,
             }
         elif st.kind == "refractive":
             for mat in ("hydraulic_oil", "acrylic"):
-                if mat in d["materials"]:
-                    m = d["materials"][mat]
-                    out[f"refractive index, {mat}"] = {
-                        "value": f"{m['n']:.5f} ± {m['monte_carlo']['std']:.2g}",
-                        "source": name,
-                    }
+                if mat in d.materials:
+                    m = d.materials[mat]
+                    out[f"refractive index, {mat}"] = {"value": f"{m.n:.5f} ± {m.monte_carlo.std:.2g}", "source": name}
         elif st.kind == "lts":
-            for man, m in d["manifolds"].items():
+            for man, m in d.manifolds.items():
                 out[f"LTS scale factor, {man}"] = {
-                    "value": f"{m['scale_factor_mm_per_v']:.5g} ± {m['monte_carlo']['std']:.2g} mm/V "
-                    f"({m['monte_carlo']['std_percent']:.2g} %)",
+                    "value": f"{m.scale_factor_mm_per_v:.5g} ± {m.monte_carlo.std:.2g} mm/V "
+                    f"({m.monte_carlo.std_percent:.2g} %)",
                     "source": name,
                 }
         elif st.kind == "cd":
-            for n, p in d["parameters"].items():
-                out[f"Cd correlation {n}"] = {"value": f"{p['value']:.5g} ± {p['stderr']:.2g}", "source": name}
+            for n, p in d.fit.parameters.items():
+                out[f"Cd correlation {n}"] = {"value": f"{p.value:.5g} ± {p.stderr:.2g}", "source": name}
         elif st.kind == "contact":
-            total = (d.get("scale_factor") or {}).get("stderr_with_scale", {})
-            for n in d["parameter_order"]:
-                p = d["parameters"][n]
-                label = f"{d['valve']} {n}"
-                if p["identifiability"] == "identifiable":
-                    u = total.get(n, p["stderr"])
-                    out[label] = {"value": f"{p['value']:.5g} ± {u:.2g} {p['unit']}", "source": name}
+            total = d.scale_factor.stderr_with_scale if d.scale_factor else {}
+            for n in d.fit.parameter_order:
+                p = d.fit.estimate(n)
+                label = f"{d.fit.valve} {n}"
+                if p.identifiability == "identifiable":
+                    u = total.get(n, p.stderr)
+                    out[label] = {"value": f"{p.value:.5g} ± {u:.2g} {p.unit}", "source": name}
                 else:
-                    bound = f" (bound {p['bound']:.3g} {p['unit']})" if p["bound"] else ""
-                    out[label] = {"value": f"{p['identifiability']}{bound}", "source": name}
+                    bound = f" (bound {p.bound:.3g} {p.unit})" if p.bound else ""
+                    out[label] = {"value": f"{p.identifiability}{bound}", "source": name}
         elif st.kind == "pump":
-            for c, entry in d["conditions"].items():
-                p = entry["predictions"]["delivery"]
-                mc = p["monte_carlo"]
-                interval = f", 95 % [{mc['ci95'][0]:.5g}, {mc['ci95'][1]:.5g}]" if mc else ""
-                out[f"delivery, {c}"] = {"value": f"{p['nominal']:.5g} cc/rev{interval}", "source": name}
+            for c, entry in d.predictions.conditions.items():
+                p = entry.predictions["delivery"]
+                mc = p.monte_carlo
+                interval = f", 95 % [{mc.ci95[0]:.5g}, {mc.ci95[1]:.5g}]" if mc else ""
+                out[f"delivery, {c}"] = {"value": f"{p.nominal:.5g} cc/rev{interval}", "source": name}
     return out
 
 
 def _force_budget(stages: Mapping) -> dict | None:
     """The largest |F| of each force term while the disc is between seat and stop, against the pressure
     force over the same phase, per condition and valve: does the paper's Section 5 claim hold here?"""
-    pump = next((s for s in stages.values() if s.kind == "pump" and s.ok and s.data), None)
+    pump = next((s for s in stages.values() if s.kind == "pump" and s.ok and s.data is not None), None)
     if pump is None:
         return None
     conditions = {}
-    for c, nominal in pump.data["nominal"].items():
+    for c, nominal in pump.data.nominal.items():
         conditions[c] = {}
-        for v, terms in nominal["force_budget_open_n"].items():
-            pressure = terms["pressure"]
-            flow = max(terms["steady_flow"], terms["transient_flow"])
+        for v, terms in nominal.force_budget_open_n.items():
+            pressure = terms.pressure
+            flow = max(terms.steady_flow, terms.transient_flow)
             conditions[c][v] = {
                 "pressure": pressure,
-                "stiction": terms["stiction"],
-                "steady_flow": terms["steady_flow"],
-                "transient_flow": terms["transient_flow"],
-                "stiction_ratio": terms["stiction"] / pressure,
+                "stiction": terms.stiction,
+                "steady_flow": terms.steady_flow,
+                "transient_flow": terms.transient_flow,
+                "stiction_ratio": terms.stiction / pressure,
                 "flow_ratio": flow / pressure,
-                "stiction_negligible": bool(terms["stiction"] < NEGLIGIBLE_FORCE_RATIO * pressure),
+                "stiction_negligible": bool(terms.stiction < NEGLIGIBLE_FORCE_RATIO * pressure),
                 "flow_forces_negligible": bool(flow < NEGLIGIBLE_FORCE_RATIO * pressure),
             }
     return {
         "threshold": NEGLIGIBLE_FORCE_RATIO,
         "paper": {"steady_flow_n": 0.2, "transient_flow_n": 2.2, "pressure_n_above": 85.0},
-        "stiction_film_h_m": pump.data.get("stiction_film_h_m"),
+        "stiction_film_h_m": pump.data.stiction_film_h_m,
         "conditions": conditions,
     }
 
 
 def build_results(stages: Mapping, recipes_dir: Path, command: str) -> dict:
-    """``results.json``: every stage's record and result, the summary, the force budget, provenance."""
+    """``results.json``: every stage's record and result, the summary, the force budget, provenance.
+
+    Parameters
+    ----------
+    stages : Mapping of str to StageResult
+        The :class:`checkvalve.workflow.runner.StageResult` objects by recipe name.
+    recipes_dir : Path
+        The folder the recipes were read from (recorded as provenance).
+    command : str
+        The command line that made the report (recorded as provenance).
+
+    Returns
+    -------
+    dict
+        The JSON-safe content of ``results.json``: ``title``, ``created``, ``command``, ``recipes``,
+        ``status``, ``versions``, ``summary``, ``force_budget`` (``None`` without a pump stage), ``stages``
+        and ``figures`` (PNG paths relative to the output root, by stage).
+    """
     return json_safe(
         {
             "title": "checkvalve calibration report",
@@ -130,7 +145,10 @@ def build_results(stages: Mapping, recipes_dir: Path, command: str) -> dict:
             "versions": versions(),
             "summary": _summary(stages),
             "force_budget": _force_budget(stages),
-            "stages": {n: {**s.record(), "cached": s.cached, "data": s.data} for n, s in stages.items()},
+            "stages": {
+                n: {**s.to_dict(), "cached": s.cached, "data": s.data.to_dict() if s.data is not None else {}}
+                for n, s in stages.items()
+            },
             "figures": {n: [f"{n}/{f}" for f in s.files if f.endswith(".png")] for n, s in stages.items()},
         }
     )
@@ -139,11 +157,27 @@ def build_results(stages: Mapping, recipes_dir: Path, command: str) -> dict:
 def write_report(stages: Mapping, recipes_dir: Path, out_root: Path, command: str) -> list[Path]:
     """Write ``index.html`` and ``results.json`` into ``out_root`` (both or neither).
 
-    ``stages`` are :class:`checkvalve.workflow.runner.StageResult` objects by name."""
+    Parameters
+    ----------
+    stages : Mapping of str to StageResult
+        The :class:`checkvalve.workflow.runner.StageResult` objects by name.
+    recipes_dir : Path
+        The recipes' folder, for the provenance.
+    out_root : Path
+        The output folder; the stages' figures are under ``out_root / <stage name>``. Existing report files
+        are overwritten.
+    command : str
+        The command line, for the provenance.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     from checkvalve.report.html import render_page
 
     results = build_results(stages, recipes_dir, command)
-    page = render_page(results, out_root)
+    page = render_page(results, stages, out_root)
     root = out_root
     return write_files(
         {

@@ -1,11 +1,14 @@
 """The report page: one self-contained HTML file (figures embedded as data URIs, no script, no network).
 
-:func:`render_page` reads only the ``results.json`` dict that the workflow assembles (every number on
-the page is in it) and the PNG files it names; it computes nothing but formatting.
+:func:`render_page` reads the stages' typed results (:class:`checkvalve.workflow.runner.StageResult`,
+written into ``results.json`` as they are), the report's own entries of ``results.json`` (summary, force
+budget, versions, figures: every number on the page is in it) and the PNG files it names; it computes
+nothing but formatting.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from checkvalve.report.html_pump import budgets_section, force_budget_section, predictions_section
@@ -32,14 +35,14 @@ nav a{margin-right:14px}
 # ----------------------------------------------------------------------------------------------
 
 
-def _summary(results: dict) -> str:
+def _summary(results: dict, stages: Mapping) -> str:
     rows = [[esc(k), esc(v["value"]), esc(v["source"])] for k, v in results["summary"].items()]
     out = ["<h2 id='summary'>Summary</h2>"]
-    failed = [n for n, s in results["stages"].items() if s["status"] != "ok"]
+    failed = [n for n, s in stages.items() if not s.ok]
     if failed:
         out.append(
             '<div class="banner failed">Not every calibration succeeded: '
-            + ", ".join(f"<b>{esc(n)}</b> ({esc(results['stages'][n]['status'])})" for n in failed)
+            + ", ".join(f"<b>{esc(n)}</b> ({esc(stages[n].status)})" for n in failed)
             + ". Their numbers are not results; what depends on them was not computed.</div>"
         )
     else:
@@ -54,21 +57,21 @@ def _summary(results: dict) -> str:
     return "".join(out)
 
 
-#: the optics tables: (heading, result key of the items, [(column, value of an item)], note)
+#: the optics tables: (heading, field of the stage result holding the items, [(column, value of an item)], note)
 _OPTICS = {
     "refractive": (
         "refractive indices (Eq. 30)",
         "materials",
         [
             ("material", lambda k, m: esc(k)),
-            ("n", lambda k, m: num(m["n"], 5)),
-            ("paper n", lambda k, m: num(m["paper"].get("paper_n"), 4)),
-            ("Eq. 31 [%]", lambda k, m: num(m["u_eq31_percent"], 3)),
-            ("paper Eq. 31 [%]", lambda k, m: num(m["paper"].get("paper_u_eq31_percent"), 4)),
-            ("GUM u [%]", lambda k, m: num(m["u_gum_percent"], 3)),
-            ("MC u [%]", lambda k, m: num(m["monte_carlo"]["std_percent"], 3)),
-            ("MC 95 %", lambda k, m: "[{}, {}]".format(*(num(x, 5) for x in m["monte_carlo"]["ci95"]))),
-            ("GUM validated (JCGM 101 §8)", lambda k, m: num(m["monte_carlo"]["gum_validated"])),
+            ("n", lambda k, m: num(m.n, 5)),
+            ("paper n", lambda k, m: num(m.paper.get("paper_n"), 4)),
+            ("Eq. 31 [%]", lambda k, m: num(m.u_eq31_percent, 3)),
+            ("paper Eq. 31 [%]", lambda k, m: num(m.paper.get("paper_u_eq31_percent"), 4)),
+            ("GUM u [%]", lambda k, m: num(m.u_gum_percent, 3)),
+            ("MC u [%]", lambda k, m: num(m.monte_carlo.std_percent, 3)),
+            ("MC 95 %", lambda k, m: "[{}, {}]".format(*(num(x, 5) for x in m.monte_carlo.ci95))),
+            ("GUM validated (JCGM 101 §8)", lambda k, m: num(m.monte_carlo.gum_validated)),
         ],
         "",
     ),
@@ -77,13 +80,13 @@ _OPTICS = {
         "manifolds",
         [
             ("manifold", lambda k, m: esc(k)),
-            ("scale factor [mm/V]", lambda k, m: num(m["scale_factor_mm_per_v"], 5)),
-            ("paper [mm/V]", lambda k, m: num(m["paper"].get("paper_scale_factor"), 4)),
-            ("Eq. 31 [%]", lambda k, m: num(m["u_eq31_percent"], 3)),
-            ("paper Eq. 31 [%]", lambda k, m: num(m["paper"].get("paper_u_eq31_percent"), 4)),
-            ("GUM u [%]", lambda k, m: num(m["u_gum_percent"], 3)),
-            ("MC u [%]", lambda k, m: num(m["monte_carlo"]["std_percent"], 3)),
-            ("linearity [µm]", lambda k, m: num(m["linearity_um"], 3)),
+            ("scale factor [mm/V]", lambda k, m: num(m.scale_factor_mm_per_v, 5)),
+            ("paper [mm/V]", lambda k, m: num(m.paper.get("paper_scale_factor"), 4)),
+            ("Eq. 31 [%]", lambda k, m: num(m.u_eq31_percent, 3)),
+            ("paper Eq. 31 [%]", lambda k, m: num(m.paper.get("paper_u_eq31_percent"), 4)),
+            ("GUM u [%]", lambda k, m: num(m.u_gum_percent, 3)),
+            ("MC u [%]", lambda k, m: num(m.monte_carlo.std_percent, 3)),
+            ("linearity [µm]", lambda k, m: num(m.linearity_um, 3)),
         ],
         "<p class='note'>The Monte Carlo standard uncertainty of each scale factor is what the contact fits and "
         "the pump predictions carry forward.</p>",
@@ -91,75 +94,70 @@ _OPTICS = {
 }
 
 
-def _optics(results: dict, root: Path) -> str:
+def _optics(results: dict, stages: Mapping, root: Path) -> str:
     out = ["<h2 id='optics'>Optics chain: refractive indices → LTS scale factors → positions</h2>"]
-    for name, st in results["stages"].items():
-        if st["kind"] not in _OPTICS:
+    for name, st in stages.items():
+        if st.kind not in _OPTICS:
             continue
-        heading, key, columns, note = _OPTICS[st["kind"]]
-        out.append(f"<h3>{esc(name)}: {heading} — {status(st)}</h3>")
-        if st["status"] == "ok":
-            rows = [[cell(k, m) for _, cell in columns] for k, m in st["data"][key].items()]
+        heading, key, columns, note = _OPTICS[st.kind]
+        out.append(f"<h3>{esc(name)}: {heading} — {status(st.to_dict())}</h3>")
+        if st.ok:
+            rows = [[cell(k, m) for _, cell in columns] for k, m in getattr(st.data, key).items()]
             out.append(table([c for c, _ in columns], rows) + note)
         out.append(figures(results, root, name))
     return "".join(out)
 
 
-def _cd(results: dict, root: Path) -> str:
+def _cd(results: dict, stages: Mapping, root: Path) -> str:
     out = []
-    for name, st in results["stages"].items():
-        if st["kind"] != "cd":
+    for name, st in stages.items():
+        if st.kind != "cd":
             continue
-        out.append(f"<h2 id='cd'>Discharge coefficient ({esc(name)}) — {status(st)}</h2>")
-        d = st["data"]
-        if d:
+        out.append(f"<h2 id='cd'>Discharge coefficient ({esc(name)}) — {status(st.to_dict())}</h2>")
+        if st.data is not None:
+            d = st.data.fit
             rows = [
-                [
-                    esc(n),
-                    num(p["value"], 6),
-                    num(p["stderr"], 3),
-                    f"[{num(p['ci95'][0], 5)}, {num(p['ci95'][1], 5)}]",
-                ]
-                for n, p in d["parameters"].items()
+                [esc(n), num(p.value, 6), num(p.stderr, 3), f"[{num(p.ci95[0], 5)}, {num(p.ci95[1], 5)}]"]
+                for n, p in d.parameters.items()
             ]
             out.append(table(["coefficient", "value", "std. error", "95 % interval"], rows))
-            lo, hi = d["reynolds_range"]
+            lo, hi = d.reynolds_range
             out.append(
-                f"<p>{d['n_points']} points, openings {', '.join(num(x) for x in d['openings_mm'])} mm; "
-                f"valid for Re {num(lo)} to {num(hi)}; Cd residual std {num(d['cd_residual_std'], 3)}; "
-                f"reduced chi-square {num(d['chi2_reduced'], 3)}; largest relative difference from the paper's "
-                f"Eq. 28 over the range {num(100 * d['max_relative_difference_from_eq28'], 3)} %; "
-                f"does Cd depend on the opening? F-test p = {num(d['opening_dependence_p_value'], 3)}. "
-                f"Converged: {num(d['success'])} ({esc(d['message'])}).</p>"
+                f"<p>{d.n_points} points, openings {', '.join(num(x) for x in d.openings_mm)} mm; "
+                f"valid for Re {num(lo)} to {num(hi)}; Cd residual std {num(d.cd_residual_std, 3)}; "
+                f"reduced chi-square {num(d.chi2_reduced, 3)}; largest relative difference from the paper's "
+                f"Eq. 28 over the range {num(100 * d.max_relative_difference_from_eq28, 3)} %; "
+                f"does Cd depend on the opening? F-test p = {num(d.opening_dependence_p_value, 3)}. "
+                f"Converged: {num(d.success)} ({esc(d.message)}).</p>"
             )
         out.append(figures(results, root, name))
     return "".join(out)
 
 
-def _contact(results: dict, root: Path) -> str:
+def _contact(results: dict, stages: Mapping, root: Path) -> str:
     out = ["<h2 id='contact'>Seat and stop contact (LTS traces)</h2>"]
-    for name, st in results["stages"].items():
-        if st["kind"] != "contact":
+    for name, st in stages.items():
+        if st.kind != "contact":
             continue
-        out.append(f"<h3>{esc(name)} — {status(st)}</h3>")
-        d = st["data"]
-        if not d:
+        out.append(f"<h3>{esc(name)} — {status(st.to_dict())}</h3>")
+        if st.data is None:
             continue
-        scale = d.get("scale_factor") or {}
+        d, scale = st.data.fit, st.data.scale_factor
+        with_scale = scale.stderr_with_scale if scale else {}
         rows = []
-        for n in d["parameter_order"]:
-            p = d["parameters"][n]
-            lo, hi = p["ci95_profile"]
+        for n in d.parameter_order:
+            p = d.estimate(n)
+            lo, hi = p.ci95_profile
             rows.append(
                 [
                     esc(n),
-                    num(p["value"], 5),
-                    num(p["stderr"], 3),
-                    num(scale.get("stderr_with_scale", {}).get(n), 3),
+                    num(p.value, 5),
+                    num(p.stderr, 3),
+                    num(with_scale.get(n), 3),
                     f"[{num(lo, 4)}, {num(hi, 4)}]",
-                    f"<b>{esc(p['identifiability'])}</b>" + (f" (bound {num(p['bound'], 4)})" if p["bound"] else ""),
-                    esc(p["unit"]),
-                    esc(p.get("note", "")),
+                    f"<b>{esc(p.identifiability)}</b>" + (f" (bound {num(p.bound, 4)})" if p.bound else ""),
+                    esc(p.unit),
+                    esc(p.note),
                 ]
             )
         out.append(
@@ -178,33 +176,30 @@ def _contact(results: dict, root: Path) -> str:
             )
         )
         exps = "; ".join(
-            f"{esc(Path(e['source']).name)}: {num(e['speed_rpm'], 5)} rpm, {e['revolutions']} rev., noise "
-            f"{num(e['position_sigma_um'], 3)} µm / {num(e['pressure_sigma_kpa'], 3)} kPa"
-            + "".join(
-                f", {r['count']} {esc(r['reason'])} sample(s) of {esc(r['channel'])} left out"
-                for r in e.get("rejected_samples", [])
-            )
-            for e in d["experiments"]
+            f"{esc(Path(e.source).name)}: {num(e.speed_rpm, 5)} rpm, {e.revolutions} rev., noise "
+            f"{num(e.position_sigma_um, 3)} µm / {num(e.pressure_sigma_kpa, 3)} kPa"
+            + "".join(f", {r.count} {esc(r.reason)} sample(s) of {esc(r.channel)} left out" for r in e.rejected_samples)
+            for e in d.experiments
         )
-        pairs = ", ".join(f"{esc(a)}–{esc(b)} ({r:+.3f})" for a, b, r in d["correlated_pairs"]) or "none"
+        pairs = ", ".join(f"{esc(a)}–{esc(b)} ({r:+.3f})" for a, b, r in d.correlated_pairs) or "none"
         out.append(
-            f"<p>{esc(d['valve'])} valve, {d['n_samples']} samples in {d['n_windows']} windows of firm contact; "
-            f"rms residual {num(d['rms_residual_um'], 3)} µm, reduced chi-square {num(d['chi2_reduced'], 3)}; "
-            f"IPOPT {esc(d['status'])} in {d['iterations']} iterations. Correlations above 0.95: {pairs}.</p>"
+            f"<p>{esc(d.valve)} valve, {d.n_samples} samples in {d.n_windows} windows of firm contact; "
+            f"rms residual {num(d.rms_residual_um, 3)} µm, reduced chi-square {num(d.chi2_reduced, 3)}; "
+            f"IPOPT {esc(d.status)} in {d.iterations} iterations. Correlations above 0.95: {pairs}.</p>"
             f"<p class='note'>Data: {exps}.</p>"
         )
         if scale:
             out.append(
-                f"<p class='note'>Scale factor: relative standard uncertainty {num(100 * scale['u_relative'], 3)} %; "
+                f"<p class='note'>Scale factor: relative standard uncertainty {num(100 * scale.u_relative, 3)} %; "
                 "refitting with every position scaled by 1 % gives d ln p / d ln s = "
-                + ", ".join(f"{esc(k)} {num(v, 3)}" for k, v in scale["sensitivity"].items())
+                + ", ".join(f"{esc(k)} {num(v, 3)}" for k, v in scale.sensitivity.items())
                 + ".</p>"
             )
         out.append(figures(results, root, name))
     return "".join(out)
 
 
-def _provenance(results: dict) -> str:
+def _provenance(results: dict, stages: Mapping) -> str:
     out = ["<h2 id='provenance'>Provenance</h2>"]
     out.append(
         f"<p>Command: <code>{esc(results['command'])}</code><br>Created {esc(results['created'])}; recipes in "
@@ -212,21 +207,21 @@ def _provenance(results: dict) -> str:
     )
     out.append(table(["package", "version"], [[esc(k), esc(v)] for k, v in results["versions"].items()]))
     rows = []
-    for name, st in results["stages"].items():
+    for name, st in stages.items():
         files = "<br>".join(
-            f"{esc(k)}: {esc(Path(f['path']).name)} <code>{esc(f['sha256'][:16])}</code>"
-            for k, fs in st.get("inputs", {}).items()
+            f"{esc(k)}: {esc(Path(f.path).name)} <code>{esc(f.sha256[:16])}</code>"
+            for k, fs in st.inputs.items()
             for f in fs
         )
         rows.append(
             [
                 esc(name),
-                esc(st["kind"]),
-                status(st),
-                f"<code>{esc(st['hash'][:16])}</code>",
-                "cache" if st.get("cached") else "this run",
-                num(st["wall_time_s"], 3),
-                esc(st["created"]),
+                esc(st.kind),
+                status(st.to_dict()),
+                f"<code>{esc(st.hash[:16])}</code>",
+                "cache" if st.cached else "this run",
+                num(st.wall_time_s, 3),
+                esc(st.created),
                 files,
             ]
         )
@@ -239,8 +234,23 @@ def _provenance(results: dict) -> str:
     return "".join(out)
 
 
-def render_page(results: dict, root: str | Path) -> str:
-    """The whole page as HTML text; ``root`` is the folder the figure paths in ``results`` are under."""
+def render_page(results: dict, stages: Mapping, root: str | Path) -> str:
+    """The whole page as HTML text.
+
+    Parameters
+    ----------
+    results : dict
+        The content of ``results.json`` (:func:`checkvalve.report.content.build_results`).
+    stages : Mapping of str to StageResult
+        The :class:`checkvalve.workflow.runner.StageResult` objects by name.
+    root : str or Path
+        The folder the figure paths in ``results`` are under.
+
+    Returns
+    -------
+    str
+        A complete, self-contained HTML document.
+    """
     root = Path(root)
     nav = "".join(
         f'<a href="#{a}">{t}</a>'
@@ -258,14 +268,14 @@ def render_page(results: dict, root: str | Path) -> str:
     body = "".join(
         [
             f"<h1>{esc(results['title'])}</h1><nav>{nav}</nav>",
-            _summary(results),
-            _optics(results, root),
-            _cd(results, root),
-            _contact(results, root),
-            predictions_section(results, root),
+            _summary(results, stages),
+            _optics(results, stages, root),
+            _cd(results, stages, root),
+            _contact(results, stages, root),
+            predictions_section(results, stages, root),
             force_budget_section(results),
-            budgets_section(results),
-            _provenance(results),
+            budgets_section(stages),
+            _provenance(results, stages),
         ]
     )
     return (

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from checkvalve.report.markup import esc, figures, num, status, table
@@ -9,47 +10,64 @@ from checkvalve.report.markup import esc, figures, num, status, table
 __all__ = ["predictions_section", "force_budget_section", "budgets_section"]
 
 
-def predictions_section(results: dict, root: Path) -> str:
+def predictions_section(results: dict, stages: Mapping, root: Path) -> str:
+    """The pump predictions with their GUM and Monte Carlo intervals, against the paper's Table 6.
+
+    Parameters
+    ----------
+    results : dict
+        The content of ``results.json``, for the figures' paths.
+    stages : Mapping of str to StageResult
+        The stages by name; only the ``pump`` ones are shown.
+    root : Path
+        The folder the figure paths are under.
+
+    Returns
+    -------
+    str
+        The HTML section (a heading only when there is no pump stage).
+    """
     out = ["<h2 id='pump'>Pump predictions with intervals</h2>"]
-    pumps = [(n, s) for n, s in results["stages"].items() if s["kind"] == "pump"]
+    pumps = [(n, s) for n, s in stages.items() if s.kind == "pump"]
     for name, st in pumps:
-        out.append(f"<p>{esc(name)} — {status(st)}</p>")
-        d = st["data"]
-        if st["status"] != "ok" or not d:
+        out.append(f"<p>{esc(name)} — {status(st.to_dict())}</p>")
+        d = st.data
+        if not st.ok or d is None:
             continue
+        pred = d.predictions
         out.append(
-            f"<p>{d['samples']} Monte Carlo samples per condition (seed {d['seed']}), each a cyclic steady state "
-            f"warm-started from the nominal one; first order (GUM) from {d['gum_points']} central-difference "
+            f"<p>{pred.samples} Monte Carlo samples per condition (seed {pred.seed}), each a cyclic steady state "
+            f"warm-started from the nominal one; first order (GUM) from {pred.gum_points} central-difference "
             "solves along the principal axes of each calibrated group. Calibrated groups: "
-            + "; ".join(f"<b>{esc(g['name'])}</b> ({esc(g['label'])})" for g in d["groups"])
+            + "; ".join(f"<b>{esc(g.name)}</b> ({esc(g.label)})" for g in d.groups)
             + ".</p>"
         )
-        if d["held_fixed"]:
+        if d.held_fixed:
             out.append(
                 "<p class='note'>Held at the parameter set's value (the data bound them on one side or not at all): "
                 + "; ".join(
-                    f"{esc(h['recipe'])} {esc(h['parameter'])} ({esc(h['identifiability'])}"
-                    + (f", bound {num(h['bound'], 3)}" if h["bound"] else "")
-                    + f"; used {num(h['used'], 4)} {esc(h['unit'])})"
-                    for h in d["held_fixed"]
+                    f"{esc(h.recipe)} {esc(h.parameter)} ({esc(h.identifiability)}"
+                    + (f", bound {num(h.bound, 3)}" if h.bound else "")
+                    + f"; used {num(h.used, 4)} {esc(h.unit)})"
+                    for h in d.held_fixed
                 )
                 + ".</p>"
             )
         out.append("<h3>Delivery against the paper's Table 6</h3>")
         rows = []
-        for c, entry in d["conditions"].items():
-            p = entry["predictions"]["delivery"]
-            t6 = d["nominal"][c]["paper_table6_cc_per_rev"]
-            mc = p["monte_carlo"] or {}
+        for c, entry in pred.conditions.items():
+            p = entry.predictions["delivery"]
+            t6 = d.nominal[c].paper_table6_cc_per_rev
+            mc_ci = p.monte_carlo.ci95 if p.monte_carlo else (None, None)
             rows.append(
                 [
                     esc(c),
-                    num(p["nominal"], 5),
-                    f"[{num(mc.get('ci95', [None])[0], 5)}, {num(mc.get('ci95', [None, None])[1], 5)}]",
-                    f"[{num(p['gum']['ci95'][0], 5)}, {num(p['gum']['ci95'][1], 5)}]",
-                    num(t6["modelled"], 4),
-                    num(t6["measured"], 4),
-                    num(d["nominal"][c]["displaced_volume_cc"], 4),
+                    num(p.nominal, 5),
+                    f"[{num(mc_ci[0], 5)}, {num(mc_ci[1], 5)}]",
+                    f"[{num(p.gum.ci95[0], 5)}, {num(p.gum.ci95[1], 5)}]",
+                    num(t6.modelled, 4),
+                    num(t6.measured, 4),
+                    num(d.nominal[c].displaced_volume_cc, 4),
                 ]
             )
         out.append(
@@ -68,39 +86,39 @@ def predictions_section(results: dict, root: Path) -> str:
         )
         out.append("<h3>Every prediction</h3>")
         rows = []
-        for c, entry in d["conditions"].items():
-            for _, p in entry["predictions"].items():
-                mc, chk = p["monte_carlo"], p["jcgm101_section8"]
+        for c, entry in pred.conditions.items():
+            for p in entry.predictions.values():
+                mc, chk = p.monte_carlo, p.jcgm101_section8
                 verdict = "-"
                 if chk:
-                    noise = "within" if chk["within_sampling_noise"] else "beyond"
+                    noise = "within" if chk.within_sampling_noise else "beyond"
                     verdict = (
                         "<span class='ok'>agree</span>"
-                        if chk["validated"]
-                        else f"<span class='failed'>do not agree</span>: endpoint differences {num(chk['d_low'], 2)}, "
-                        f"{num(chk['d_high'], 2)} &gt; tolerance {num(chk['tolerance'], 2)}; {noise} 2 standard "
-                        f"errors of the MC endpoints; second-order term {num(p['gum']['nonlinearity'], 2)} u"
+                        if chk.validated
+                        else f"<span class='failed'>do not agree</span>: endpoint differences {num(chk.d_low, 2)}, "
+                        f"{num(chk.d_high, 2)} &gt; tolerance {num(chk.tolerance, 2)}; {noise} 2 standard "
+                        f"errors of the MC endpoints; second-order term {num(p.gum.nonlinearity, 2)} u"
                     )
                 rows.append(
                     [
                         esc(c),
-                        esc(p["label"]),
-                        esc(p["unit"]),
-                        num(p["nominal"], 6),
-                        f"[{num(mc['ci95'][0], 6)}, {num(mc['ci95'][1], 6)}]" if mc else "-",
-                        num(mc["std"], 2) if mc else "-",
-                        f"[{num(p['gum']['ci95'][0], 6)}, {num(p['gum']['ci95'][1], 6)}]",
-                        num(p["gum"]["u"], 2),
-                        num(mc["contains_nominal"]) if mc else "-",
+                        esc(p.label),
+                        esc(p.unit),
+                        num(p.nominal, 6),
+                        f"[{num(mc.ci95[0], 6)}, {num(mc.ci95[1], 6)}]" if mc else "-",
+                        num(mc.std, 2) if mc else "-",
+                        f"[{num(p.gum.ci95[0], 6)}, {num(p.gum.ci95[1], 6)}]",
+                        num(p.gum.u, 2),
+                        num(mc.contains_nominal) if mc else "-",
                         verdict,
                     ]
                 )
-            if entry["failed_points"]:
+            if entry.failed_points:
                 rows.append(
                     [
                         esc(c),
-                        f"{entry['failed_points']} solves failed or were invalid (left out): "
-                        + esc("; ".join(entry["failure_reasons"])),
+                        f"{entry.failed_points} solves failed or were invalid (left out): "
+                        + esc("; ".join(entry.failure_reasons)),
                         "",
                         "",
                         "",
@@ -143,6 +161,18 @@ def predictions_section(results: dict, root: Path) -> str:
 
 
 def force_budget_section(results: dict) -> str:
+    """The force budget over the open phase against the paper's Section 5 claims.
+
+    Parameters
+    ----------
+    results : dict
+        The content of ``results.json``; its ``"force_budget"`` entry (forces [N]) is shown.
+
+    Returns
+    -------
+    str
+        The HTML section, with a "not available" note when the pump predictions did not run.
+    """
     fb = results.get("force_budget")
     out = ["<h2 id='forces'>Force budget: the paper's Section 5 claims</h2>"]
     if not fb:
@@ -209,20 +239,32 @@ def _verdict(negligible: bool) -> str:
     return "<span class='ok'>negligible</span>" if negligible else "<span class='failed'>not negligible</span>"
 
 
-def budgets_section(results: dict) -> str:
+def budgets_section(stages: Mapping) -> str:
+    """Each calibrated group's share of the first-order (GUM) variance of every prediction.
+
+    Parameters
+    ----------
+    stages : Mapping of str to StageResult
+        The stages by name; the successful ``pump`` ones are shown.
+
+    Returns
+    -------
+    str
+        The HTML section, one table per pump stage.
+    """
     out = ["<h2 id='budgets'>Uncertainty budgets: what drives each prediction's interval</h2>"]
-    for st in results["stages"].values():
-        if st["kind"] != "pump" or st["status"] != "ok":
+    for st in stages.values():
+        if st.kind != "pump" or not st.ok:
             continue
-        d = st["data"]
-        groups = [g["name"] for g in d["groups"]]
+        d = st.data
+        groups = [g.name for g in d.groups]
         rows = []
-        for c, entry in d["conditions"].items():
-            for _, p in entry["predictions"].items():
-                share = p["gum"]["budget_share"]
+        for c, entry in d.predictions.conditions.items():
+            for p in entry.predictions.values():
+                share = p.gum.budget_share
                 top = max(share, key=share.get) if share else "-"
                 percent = [num(100 * share[g], 3) for g in groups]
-                rows.append([esc(c), esc(p["label"]), *percent, f"<b>{esc(top)}</b>"])
+                rows.append([esc(c), esc(p.label), *percent, f"<b>{esc(top)}</b>"])
         out.append(
             table(["condition", "prediction"] + [f"{g} [%]" for g in groups] + ["dominant"], rows, left=2)
             + "<p class='note'>Share of the first-order variance; the groups are independent, so the shares add up "

@@ -14,7 +14,20 @@ __all__ = ["plot_lts_calibration", "plot_budgets"]
 
 
 def plot_lts_calibration(results: list[LtsResult], path: str | Path) -> Path:
-    """Per manifold: actual displacement against voltage with the fitted line, and the residuals [um]."""
+    """Per manifold: actual displacement against voltage with the fitted line, and the residuals [um].
+
+    Parameters
+    ----------
+    results : list of LtsResult
+        The LTS calibrations, one column of the figure each (displacements [m], voltages [V]).
+    path : str or Path
+        Where to save the figure (PNG, 110 dpi).
+
+    Returns
+    -------
+    Path
+        ``path``, the calibration figure.
+    """
     plt = pyplot()
     fig, axes = plt.subplots(2, len(results), figsize=(5.5 * len(results), 6.5), squeeze=False, sharex="col")
     for j, r in enumerate(results):
@@ -40,7 +53,23 @@ def plot_lts_calibration(results: list[LtsResult], path: str | Path) -> Path:
 
 def plot_budgets(budgets: dict[str, list[UncertainValue]], path: str | Path, title: str) -> Path:
     """One panel per quantity: each input's share by method (variance share for GUM and Monte Carlo,
-    share of the bound for Eq. 31)."""
+    share of the bound for Eq. 31).
+
+    Parameters
+    ----------
+    budgets : dict of str to list of UncertainValue
+        By quantity, its evaluation by each method (each with a ``budget`` of input shares); inputs with a
+        share below 1e-4 for every method are left out.
+    path : str or Path
+        The PNG file to write (110 dpi).
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Path
+        ``path``, as a :class:`~pathlib.Path`.
+    """
     plt = pyplot()
     n = len(budgets)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False)

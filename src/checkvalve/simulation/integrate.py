@@ -45,6 +45,10 @@ class RevolutionIntegrator:
     ``dae`` is the scaled system the integrators solve (keys ``x``, ``p``, ``ode``, ``quad``: states
     ``z / STATE_SCALE`` and ``tau``, derivatives with respect to ``tau``) and ``vo_index`` the position
     of ``condition.vo_area`` in the parameter vector.
+
+    Every method starts from ``z0``, the initial state at top dead centre, shape (6,), SI
+    (Pa, Pa, m, m/s, m, m/s) in the order of :data:`~checkvalve.model.STATE_NAMES`, with ``p``, the
+    parameter vector, shape (n_p,), in the order of the model's ``parameter_names``.
     """
 
     def __init__(self, model: PumpModel, settings: SolverSettings):
@@ -116,6 +120,26 @@ class RevolutionIntegrator:
         Returns the Jacobian of ``[zf / STATE_SCALE; q]`` (6 + 6 rows, ``q`` the quadratures in SI)
         with respect to ``[z0[states] / STATE_SCALE; ln (Cd A)_vo]``. Computed with the looser
         ``sensitivity_reltol``: the periodic Newton iteration needs a good Jacobian, not a perfect one.
+
+        Parameters
+        ----------
+        z0, p : numpy.ndarray
+            Initial state at top dead centre and parameter vector (see the class docstring).
+        states : tuple of int
+            Indices of the initial states to differentiate with respect to.
+        with_vo : bool
+            Whether to add the direction ``ln (Cd A)_vo`` as the last column.
+
+        Returns
+        -------
+        numpy.ndarray
+            Jacobian of shape ``(12, len(states) + with_vo)``: rows are the six scaled end states and the six
+            quadratures of :data:`~checkvalve.model.QUADRATURE_NAMES`.
+
+        Raises
+        ------
+        SolverError
+            If CVODES fails; the message names the crank angle and the state where it broke down.
         """
         key = (*states, int(with_vo))
         if key not in self._sensitivity:
@@ -128,7 +152,27 @@ class RevolutionIntegrator:
         return np.asarray(jac)
 
     def end_state(self, z0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One revolution from ``z0`` without sensitivities: ``(zf, q)`` in SI."""
+        """One revolution from ``z0`` without sensitivities: ``(zf, q)`` in SI.
+
+        A failed run is retried as restarted ten-degree segments before it is reported.
+
+        Parameters
+        ----------
+        z0, p : numpy.ndarray
+            Initial state at top dead centre and parameter vector (see the class docstring).
+
+        Returns
+        -------
+        zf : numpy.ndarray
+            State at the next top dead centre, shape (6,), SI.
+        q : numpy.ndarray
+            Quadratures over the revolution, shape (6,), SI (:data:`~checkvalve.model.QUADRATURE_NAMES`).
+
+        Raises
+        ------
+        SolverError
+            If CVODES fails; the message names the crank angle and the state where it broke down.
+        """
         try:
             res = self._step(x0=np.append(z0 / STATE_SCALE, 0.0), p=p)
         except RuntimeError:
@@ -137,7 +181,26 @@ class RevolutionIntegrator:
         return np.asarray(res["xf"]).ravel()[:6] * STATE_SCALE, np.asarray(res["qf"]).ravel()
 
     def revolution(self, z0: np.ndarray, p: np.ndarray, n_points: int | None = None) -> Revolution:
-        """One revolution from ``z0`` on a grid of ``n_points`` intervals (default: the settings')."""
+        """One revolution from ``z0`` on a grid of ``n_points`` intervals (default: the settings').
+
+        Parameters
+        ----------
+        z0, p : numpy.ndarray
+            Initial state at top dead centre and parameter vector (see the class docstring).
+        n_points : int or None, optional
+            Number of equal intervals of the revolution; None for ``settings.points_per_revolution``.
+
+        Returns
+        -------
+        Revolution
+            ``tau`` (n_points + 1,), states ``z`` (n_points + 1, 6) SI and cumulative quadratures
+            ``q`` (n_points + 1, 6).
+
+        Raises
+        ------
+        SolverError
+            If CVODES fails; the message names the crank angle and the state where it broke down.
+        """
         n = n_points or self.settings.points_per_revolution
         try:
             res = self._grid(n)(x0=np.append(z0 / STATE_SCALE, 0.0), p=p)
@@ -160,6 +223,25 @@ class RevolutionIntegrator:
 
         Integrated one revolution at a time from ``z0`` at ``tau = 0`` (``progress(done, total)`` after
         each); used to write traces at a fixed sample rate over several revolutions.
+
+        Parameters
+        ----------
+        z0, p : numpy.ndarray
+            Initial state at top dead centre and parameter vector (see the class docstring).
+        tau : numpy.ndarray
+            Revolution fractions (time over the period), shape (n,), increasing, starting at or after 0.
+        progress : callable or None, optional
+            Called as ``progress(done, total)`` after each revolution.
+
+        Returns
+        -------
+        numpy.ndarray
+            States at ``tau``, shape (n, 6), SI.
+
+        Raises
+        ------
+        SolverError
+            If CVODES fails; the message names the crank angle and the state where it broke down.
         """
         tau = np.asarray(tau, dtype=float)
         revolutions = max(1, math.ceil(tau[-1])) if tau.size else 0
@@ -189,7 +271,29 @@ class RevolutionIntegrator:
         n_points: int | None = None,
         progress: Callable[[int, int], None] | None = None,
     ) -> list[Revolution]:
-        """``revolutions`` consecutive revolutions from ``z0``; ``progress(done, total)`` after each."""
+        """``revolutions`` consecutive revolutions from ``z0``; ``progress(done, total)`` after each.
+
+        Parameters
+        ----------
+        z0, p : numpy.ndarray
+            Initial state at top dead centre and parameter vector (see the class docstring).
+        revolutions : int
+            Number of revolutions.
+        n_points : int or None, optional
+            Grid intervals per revolution, as in :meth:`revolution`.
+        progress : callable or None, optional
+            Called as ``progress(done, total)`` after each revolution.
+
+        Returns
+        -------
+        list of Revolution
+            One per revolution, each starting where the previous one ended.
+
+        Raises
+        ------
+        SolverError
+            If a revolution fails; the message names which one.
+        """
         out = []
         z = np.asarray(z0, dtype=float)
         for k in range(revolutions):

@@ -46,6 +46,21 @@ def valve_timing(angle_deg: np.ndarray, x: np.ndarray, x_stop: float) -> ValveTi
     """Timing of the main opening of a valve from its position ``x`` over one periodic revolution.
 
     ``angle_deg`` runs from 0 to 360 with the first and last samples the same instant.
+
+    Parameters
+    ----------
+    angle_deg : numpy.ndarray
+        Crank angle after top dead centre [deg], shape (N+1,), from 0 to 360.
+    x : numpy.ndarray
+        Disc position [m], shape (N+1,), on the same grid.
+    x_stop : float
+        Maximum opening of the valve [m].
+
+    Returns
+    -------
+    ValveTiming
+        Opening, reaching and leaving the stop, and closing angles [deg] of the longest interval with the
+        disc off its seat (None where an event does not happen), and the number of openings.
     """
     edges = _crossings(angle_deg, x)
     if not edges:
@@ -84,16 +99,35 @@ def revolution_metrics(rev: Revolution, outputs: np.ndarray, x_stop: dict[str, f
 
     Parameters
     ----------
-    rev : the revolution on its output grid, starting at top dead centre.
-    outputs : the model outputs on the same grid, shape (N+1, len(OUTPUT_NAMES)).
-    x_stop : maximum opening per valve [m].
-    period : duration of the revolution [s].
+    rev : Revolution
+        The revolution on its output grid, starting at top dead centre.
+    outputs : numpy.ndarray
+        The model outputs on the same grid, shape (N+1, len(OUTPUT_NAMES)).
+    x_stop : dict of str to float
+        Maximum opening per valve [m].
+    period : float
+        Duration of the revolution [s].
 
+    Returns
+    -------
+    dict
+        ``delivery_m3`` and ``intake_m3`` [m^3 per revolution], ``backflow_m3`` per valve [m^3],
+        ``load_pressure_pa`` (``min``, ``mean``, ``max``) and ``cylinder_pressure_pa`` (``min``, ``max``)
+        [Pa], ``vo_flow_mean_m3_s`` [m^3/s], and per valve ``valve_timing`` (:class:`ValveTiming`),
+        ``max_reynolds`` [1], ``max_pressure_force_n``, ``force_budget_n`` and ``force_budget_open_n`` [N]
+        (the last None for a term where the disc is never between seat and stop).
+
+    Notes
+    -----
     The force budget is the largest ``|F|`` of each term of Eq. (20) (and the steady flow force),
     whether or not the term acts in the dynamics, over the whole revolution (``force_budget_n``, where
     seat and stop impacts dominate: the transient flow force includes an added mass times the impact
     deceleration) and over the samples with the disc between seat and stop (``force_budget_open_n``,
     the phase the paper's Section 5 discusses).
+
+    References
+    ----------
+    Eqs. (18) and (20) and Section 5 of the seed paper.
     """
     y = {name: outputs[:, i] for i, name in enumerate(OUTPUT_NAMES)}
     q = dict(zip(QUADRATURE_NAMES, rev.q[-1], strict=True))

@@ -75,6 +75,30 @@ def initial_guess(pset: ParameterSet, condition: OperatingCondition) -> tuple[np
     The mean delivered flow is taken as 80 % of the displacement times the speed; Eqs. (9)-(10) then
     give the load pressure for a fixed ``(Cd A)_vo``, or the ``(Cd A)_vo`` for a target pressure.
     Both valves start seated and at rest, the cylinder at the load pressure.
+
+    Parameters
+    ----------
+    pset : ParameterSet
+        The parameter set (SI).
+    condition : OperatingCondition
+        The operating condition; its ``load_pressure_mean`` or ``vo_area`` decides which is derived.
+
+    Returns
+    -------
+    z0 : numpy.ndarray
+        State at top dead centre, shape (6,), SI.
+    vo_area : float
+        ``(Cd A)_vo`` [m^2].
+
+    Raises
+    ------
+    ParameterError
+        If the target mean load pressure is below what the meter and filter alone give at the expected
+        flow.
+
+    References
+    ----------
+    Eqs. (8)-(10) of the seed paper.
     """
     c = pset.circuit
     rho = pset.fluid.rho
@@ -110,15 +134,35 @@ def cyclic_steady_state(
 
     Parameters
     ----------
-    integrator : the revolution integrator of the model.
-    p : the parameter vector (its ``condition.vo_area`` entry is the start value when solving for it).
-    z_guess, vo_guess : start values; default :func:`initial_guess` (pass a nominal solution to
+    integrator : RevolutionIntegrator
+        The revolution integrator of the model.
+    pset : ParameterSet
+        The parameter set, for the initial guess.
+    condition : OperatingCondition
+        The operating condition; a ``load_pressure_mean`` makes ``(Cd A)_vo`` an unknown.
+    p : numpy.ndarray
+        The parameter vector, shape (n_p,) (its ``condition.vo_area`` entry is the start value when
+        solving for it).
+    z_guess : numpy.ndarray or None, optional
+        Start state, shape (6,), SI; default :func:`initial_guess` (pass a nominal solution to
         warm-start a nearby problem).
-    progress : called as ``progress(iteration, residual)`` after each revolution.
+    vo_guess : float or None, optional
+        Start ``(Cd A)_vo`` [m^2]; default :func:`initial_guess`.
+    progress : callable or None, optional
+        Called as ``progress(iteration, residual)`` after each revolution.
 
     Returns
     -------
-    PeriodicSolution, with ``converged=False`` if ``max_newton_iterations`` ran out.
+    PeriodicSolution
+        The state at top dead centre and the iteration's record, with ``converged=False`` if
+        ``max_newton_iterations`` ran out.
+
+    Raises
+    ------
+    SolverError
+        If CVODES fails on a revolution.
+    ParameterError
+        If the initial guess cannot reach the target load pressure.
     """
     settings = integrator.settings
     start = time.perf_counter()

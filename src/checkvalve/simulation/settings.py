@@ -42,12 +42,41 @@ class SolverSettings:
     trace_sample_rate: float = 10_000.0
 
     def tightened(self, factor: float) -> SolverSettings:
-        """These settings with both integrator tolerances divided by ``factor``."""
+        """These settings with both integrator tolerances divided by ``factor``.
+
+        Parameters
+        ----------
+        factor : float
+            Divisor of ``reltol`` and ``abstol`` (> 1 tightens).
+
+        Returns
+        -------
+        SolverSettings
+            A new settings object; the other fields are unchanged.
+        """
         return dataclasses.replace(self, reltol=self.reltol / factor, abstol=self.abstol / factor)
 
 
 def apply_solver_settings(settings: SolverSettings, assignments: dict[str, str]) -> SolverSettings:
-    """Settings with ``{name: text}`` replaced (from ``--set solver.NAME=VALUE``), type-checked."""
+    """Settings with ``{name: text}`` replaced (from ``--set solver.NAME=VALUE``), type-checked.
+
+    Parameters
+    ----------
+    settings : SolverSettings
+        The settings to start from.
+    assignments : dict of str to str
+        Field name (without ``solver.``) -> value as text; integer fields accept ``1e5``.
+
+    Returns
+    -------
+    SolverSettings
+        A new settings object.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown setting, a value that is not a number, or one that is not positive.
+    """
     fields = {f.name: f for f in dataclasses.fields(SolverSettings)}
     changes = {}
     for name, text in assignments.items():

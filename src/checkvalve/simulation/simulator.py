@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from checkvalve.display import HtmlDisplay, figure_method
 from checkvalve.io.traces import Traces
 from checkvalve.model import OUTPUT_NAMES, STATE_NAMES, VALVES, build_pump_model, parameter_names, parameter_vector
 from checkvalve.parameters import OperatingCondition, ParameterSet, to_toml, vo_area_plausible_range
@@ -38,7 +39,7 @@ def _r(x: float | None, digits: int = 6) -> float | None:
 
 
 @dataclass(frozen=True)
-class SimulationResult:
+class SimulationResult(HtmlDisplay):
     """The cyclic steady state of one operating condition, with its metrics.
 
     ``revolution`` is the periodic revolution on the metrics grid (``tau`` from 0 at top dead centre
@@ -56,28 +57,67 @@ class SimulationResult:
     warnings: tuple[str, ...] = ()
 
     def output(self, name: str) -> np.ndarray:
-        """One model output along the periodic revolution, e.g. ``"delivery_Q"``."""
+        """One model output along the periodic revolution, e.g. ``"delivery_Q"``.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`~checkvalve.model.OUTPUT_NAMES`.
+
+        Returns
+        -------
+        numpy.ndarray
+            The output on the metrics grid, shape (N+1,), SI.
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is not an output.
+        """
         return self.outputs[:, OUTPUT_NAMES.index(name)]
 
     def state(self, name: str) -> np.ndarray:
-        """One state along the periodic revolution, e.g. ``"x_delivery"``."""
+        """One state along the periodic revolution, e.g. ``"x_delivery"``.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`~checkvalve.model.STATE_NAMES`.
+
+        Returns
+        -------
+        numpy.ndarray
+            The state on the metrics grid, shape (N+1,), SI.
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is not a state.
+        """
         return self.revolution.z[:, STATE_NAMES.index(name)]
 
     def to_dict(self) -> dict:
         """The metrics as a JSON-ready dict with stable keys (units in the key names).
 
-        Keys: ``condition``, ``speed_rpm``, ``delivery_cc_per_rev``, ``intake_cc_per_rev``,
-        ``displaced_volume_cc``, ``volumetric_efficiency``, ``backflow_cc_per_rev`` (``inlet``,
-        ``delivery``), ``valve_timing_deg`` (per valve: ``opens``, ``reaches_stop``, ``leaves_stop``,
-        ``closes`` in degrees after top dead centre or null, and ``openings``), ``max_reynolds``,
-        ``max_pressure_force_n``, ``force_budget_n`` and ``force_budget_open_n`` (per valve and force
-        term; over the revolution and while the disc is between seat and stop), ``load_pressure_mpa``
-        (``min``, ``mean``, ``max``), ``cylinder_pressure_mpa`` (``min``, ``max``), ``vo_area_m2``,
-        ``vo_area_solved``, ``vo_area_plausible_m2``, ``paper_table6_cc_per_rev`` (``modelled``,
-        ``measured``, ``error_vs_modelled_percent``), ``converged``, ``newton_iterations``,
-        ``periodic_mismatch`` (the last one-revolution mismatch of the scaled state: 1e-6 is 1 Pa,
-        1 nm, 1 um/s), ``periodic_slow_correction`` (the last Newton correction of the load pressure
-        [MPa] and of ln (Cd A)_vo), ``wall_time_s``, ``warnings``.
+        Returns
+        -------
+        dict
+            Keys: ``condition``, ``speed_rpm``, ``delivery_cc_per_rev``, ``intake_cc_per_rev``,
+            ``displaced_volume_cc``, ``volumetric_efficiency``, ``backflow_cc_per_rev`` (``inlet``,
+            ``delivery``), ``valve_timing_deg`` (per valve: ``opens``, ``reaches_stop``, ``leaves_stop``,
+            ``closes`` in degrees after top dead centre or null, and ``openings``), ``max_reynolds``,
+            ``max_pressure_force_n``, ``force_budget_n`` and ``force_budget_open_n`` (per valve and force
+            term; over the revolution and while the disc is between seat and stop), ``load_pressure_mpa``
+            (``min``, ``mean``, ``max``), ``cylinder_pressure_mpa`` (``min``, ``max``), ``vo_area_m2``,
+            ``vo_area_solved``, ``vo_area_plausible_m2``, ``paper_table6_cc_per_rev`` (``modelled``,
+            ``measured``, ``error_vs_modelled_percent``), ``converged``, ``newton_iterations``,
+            ``periodic_mismatch`` (the last one-revolution mismatch of the scaled state: 1e-6 is 1 Pa,
+            1 nm, 1 um/s), ``periodic_slow_correction`` (the last Newton correction of the load pressure
+            [MPa] and of ln (Cd A)_vo), ``wall_time_s``, ``warnings``.
+
+        References
+        ----------
+        Table 6 of the seed paper, for ``paper_table6_cc_per_rev``.
         """
         m = self.metrics
         c = self.condition
@@ -124,6 +164,7 @@ class SimulationResult:
         }
 
     def to_json(self) -> str:
+        """:meth:`to_dict` as indented JSON text."""
         return json.dumps(self.to_dict(), indent=2)
 
     def summary(self) -> str:
@@ -188,9 +229,22 @@ class SimulationResult:
             lines.append(f"  warning: {w}")
         return "\n".join(lines)
 
+    plot = figure_method("checkvalve.report.pump", {"revolution": "revolution_figure"})
+
 
 def rest_state(pset: ParameterSet) -> np.ndarray:
-    """The pump at rest: cylinder and load line at tank pressure, both discs seated and still."""
+    """The pump at rest: cylinder and load line at tank pressure, both discs seated and still.
+
+    Parameters
+    ----------
+    pset : ParameterSet
+        The parameter set (for the tank pressure).
+
+    Returns
+    -------
+    numpy.ndarray
+        State of shape (6,), SI, in the order of :data:`~checkvalve.model.STATE_NAMES`.
+    """
     P = pset.circuit.P_tank
     return np.array([P, P, 0.0, 0.0, 0.0, 0.0])
 
@@ -211,12 +265,42 @@ class PumpSimulator:
         self._outputs = {}
 
     def parameter_vector(self, condition: OperatingCondition, vo_area: float | None = None) -> np.ndarray:
+        """The numeric parameter vector of this simulator's parameter set at ``condition``.
+
+        Parameters
+        ----------
+        condition : OperatingCondition
+            The operating condition (speed, charge pressure, ``vo_area`` or a target load pressure).
+        vo_area : float or None, optional
+            ``(Cd A)_vo`` [m^2]; None for the condition's, or the initial guess when the condition fixes a
+            target load pressure instead.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n_p,), in the order of :attr:`names`.
+        """
         if vo_area is None and condition.vo_area is None:
             vo_area = initial_guess(self.parameters, condition)[1]
         return parameter_vector(self.parameters, condition, vo_area)
 
     def evaluate_outputs(self, z: np.ndarray, t: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Model outputs (rows: samples, columns: :data:`OUTPUT_NAMES`) at states ``z`` and times ``t``."""
+        """Model outputs (rows: samples, columns: :data:`OUTPUT_NAMES`) at states ``z`` and times ``t``.
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            States, shape (n, 6), SI.
+        t : numpy.ndarray
+            Times after top dead centre [s], shape (n,).
+        p : numpy.ndarray
+            Parameter vector, shape (n_p,).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n, len(OUTPUT_NAMES)), SI.
+        """
         n = len(t)
         if n not in self._outputs:
             self._outputs[n] = self.model.outputs.map(n)
@@ -229,7 +313,40 @@ class PumpSimulator:
         vo_guess: float | None = None,
         progress: Callable[[int, float], None] | None = None,
     ) -> SimulationResult:
-        """The cyclic steady state of ``condition`` and its metrics (see :class:`SimulationResult`)."""
+        """The cyclic steady state of ``condition`` and its metrics (see :class:`SimulationResult`).
+
+        Warnings are recorded on the result, not raised: a solved ``(Cd A)_vo`` outside Table 1's plausible
+        range, a Reynolds number above the range of the discharge-coefficient data, or a periodic
+        iteration that did not converge.
+
+        Parameters
+        ----------
+        condition : OperatingCondition
+            The operating condition (speed, charge pressure, ``vo_area`` or a target load pressure).
+        z_guess : numpy.ndarray or None, optional
+            Start state at top dead centre, shape (6,), SI; default the initial guess of
+            :func:`~checkvalve.simulation.periodic.initial_guess`.
+        vo_guess : float or None, optional
+            Start ``(Cd A)_vo`` [m^2] when solving for a target load pressure.
+        progress : callable or None, optional
+            Called as ``progress(iteration, residual)`` after each Newton iteration.
+
+        Returns
+        -------
+        SimulationResult
+            The periodic revolution, its outputs and metrics.
+
+        Raises
+        ------
+        SolverError
+            If the integrator fails.
+        ParameterError
+            If the target load pressure cannot be reached.
+
+        References
+        ----------
+        Tables 1, 5 and 6 of the seed paper.
+        """
         p = self.parameter_vector(condition)
         sol = cyclic_steady_state(self.integrator, self.parameters, condition, p, z_guess, vo_guess, progress)
         p = self.parameter_vector(condition, sol.vo_area)
@@ -277,7 +394,32 @@ class PumpSimulator:
         vo_area: float | None = None,
         progress: Callable[[int, int], None] | None = None,
     ) -> list[Revolution]:
-        """``revolutions`` revolutions from state ``z0`` at top dead centre (e.g. :func:`rest_state`)."""
+        """``revolutions`` revolutions from state ``z0`` at top dead centre (e.g. :func:`rest_state`).
+
+        Parameters
+        ----------
+        condition : OperatingCondition
+            The operating condition (speed, charge pressure, ``vo_area`` or a target load pressure).
+        z0 : numpy.ndarray
+            State at top dead centre, shape (6,), SI (e.g. :func:`rest_state`).
+        revolutions : int
+            Number of revolutions.
+        vo_area : float or None, optional
+            ``(Cd A)_vo`` [m^2]; None for the condition's, or the initial guess when the condition fixes a
+            target load pressure instead.
+        progress : callable or None, optional
+            Called as ``progress(done, total)`` after each revolution.
+
+        Returns
+        -------
+        list of Revolution
+            One per revolution, on the settings' output grid.
+
+        Raises
+        ------
+        SolverError
+            If a revolution fails.
+        """
         p = self.parameter_vector(condition, vo_area)
         return self.integrator.transient(z0, p, revolutions, progress=progress)
 
@@ -295,6 +437,29 @@ class PumpSimulator:
 
         Sampled at ``sample_rate`` [Hz] (default the settings', 10 kHz as in the paper), in the
         trace-file format of :mod:`checkvalve.io.traces`.
+
+        Parameters
+        ----------
+        condition, z0, revolutions, vo_area
+            As for :meth:`transient`.
+        sample_rate : float or None, optional
+            Sample rate [Hz]; None for ``settings.trace_sample_rate``.
+        attributes : dict or None, optional
+            Extra attributes stored with the traces (besides ``condition`` and ``vo_area_m2``).
+        progress : callable or None, optional
+            Called as ``progress(done, total)`` after each revolution.
+
+        Returns
+        -------
+        Traces
+            Channels ``time`` [s], ``piston_position`` [m], cylinder, load and tank pressures [Pa], disc
+            positions [m], ``crank_angle`` [rad] and valve flows [m^3/s], each of shape
+            (revolutions * period * sample_rate,).
+
+        Raises
+        ------
+        SolverError
+            If the integrator fails.
         """
         p = self.parameter_vector(condition, vo_area)
         fs = sample_rate or self.settings.trace_sample_rate

@@ -82,7 +82,29 @@ class UncertainInput:
         return self.standard_uncertainty * (math.sqrt(6.0) if self.kind == "triangular" else math.sqrt(3.0))
 
     def quantile(self, u: np.ndarray) -> np.ndarray:
-        """The inverse distribution function at probabilities ``u`` (for correlated sampling)."""
+        """The inverse distribution function at probabilities ``u`` (for correlated sampling).
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Probabilities in (0, 1), any shape.
+
+        Returns
+        -------
+        numpy.ndarray
+            Input values, in the input's unit, shape of ``u``; the nominal value everywhere for an exact
+            input.
+
+        Raises
+        ------
+        ValueError
+            For a ``"given"`` distribution, which has no quantile function here.
+
+        References
+        ----------
+        JCGM 101:2008, Evaluation of measurement data - Supplement 1 to the GUM - Propagation of distributions
+        using a Monte Carlo method, 6.4.8 (correlated inputs).
+        """
         kind = self.kind
         if self.standard_uncertainty == 0.0:
             return np.full(np.shape(u), self.value)
@@ -96,7 +118,26 @@ class UncertainInput:
         raise ValueError(f"input {self.name!r}: a 'given' distribution cannot be correlated")
 
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """``n`` independent draws."""
+        """``n`` independent draws.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The random generator.
+        n : int
+            Number of draws.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n,), in the input's unit, from its distribution (rectangular, normal, triangular or
+            the given sampler); the nominal value repeated for an exact input.
+
+        References
+        ----------
+        JCGM 101:2008, Evaluation of measurement data - Supplement 1 to the GUM - Propagation of distributions
+        using a Monte Carlo method, 6.4 (probability density functions of the inputs).
+        """
         if self.standard_uncertainty == 0.0 and self.kind != "given":
             return np.full(n, self.value)
         kind = self.kind
@@ -121,6 +162,35 @@ def sample_inputs(
     quantile function. For normal inputs this is the multivariate normal of JCGM 101 6.4.8 exactly;
     for others the correlation holds for the normal scores (Pearson correlation of uniform marginals
     is ``6/pi asin(r/2)``, within 0.02 of ``r``).
+
+    Parameters
+    ----------
+    inputs : list of UncertainInput
+        The inputs, in the order of ``correlation``.
+    rng : numpy.random.Generator
+        The random generator.
+    n : int
+        Number of trials.
+    correlation : numpy.ndarray or None
+        Correlation matrix, shape (len(inputs), len(inputs)), positive definite on the correlated
+        inputs; None for independent inputs.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Input name -> draws of shape (n,).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If the correlation matrix of the correlated inputs is not positive definite.
+    ValueError
+        If a correlated input has a ``"given"`` distribution.
+
+    References
+    ----------
+    JCGM 101:2008, Evaluation of measurement data - Supplement 1 to the GUM - Propagation of distributions
+    using a Monte Carlo method, 6.4.8.
     """
     out = {}
     if correlation is None:

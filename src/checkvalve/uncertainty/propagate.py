@@ -46,7 +46,25 @@ _BUDGET_TRIALS = 100_000
 
 
 def numerical_tolerance(u: float, ndig: int = 2) -> float:
-    """JCGM 101 7.9.2: write ``u = c 10^l`` with ``c`` an ``ndig``-digit integer; the tolerance is ``10^l / 2``."""
+    """JCGM 101 7.9.2: write ``u = c 10^l`` with ``c`` an ``ndig``-digit integer; the tolerance is ``10^l / 2``.
+
+    Parameters
+    ----------
+    u : float
+        A standard uncertainty, in the unit of the output.
+    ndig : int, optional
+        Number of significant decimal digits regarded as meaningful in ``u``.
+
+    Returns
+    -------
+    float
+        The numerical tolerance, in the unit of ``u``; 0 when ``u`` is not positive and finite.
+
+    References
+    ----------
+    JCGM 101:2008, Evaluation of measurement data - Supplement 1 to the GUM - Propagation of distributions
+    using a Monte Carlo method, 7.9.2.
+    """
     if not (u > 0 and math.isfinite(u)):
         return 0.0
     exponent = math.floor(math.log10(u)) - (ndig - 1)
@@ -58,6 +76,28 @@ def validate_gum(gum_interval, mc_interval, mc_std, ndig: int = 2) -> dict:
     tolerance (of ``mc_std`` to ``ndig`` digits, 7.9.2) of the Monte Carlo endpoints.
 
     Returns ``d_low``, ``d_high`` (the endpoint differences), ``tolerance``, ``validated`` and ``ndig``.
+
+    Parameters
+    ----------
+    gum_interval : tuple
+        ``(low, high)`` of the GUM coverage interval, floats or arrays of shape (m,).
+    mc_interval : tuple
+        ``(low, high)`` of the Monte Carlo coverage interval, same shapes.
+    mc_std : float or numpy.ndarray
+        The Monte Carlo standard uncertainty ``u(y)``, scalar or shape (m,).
+    ndig : int, optional
+        Significant digits of ``u(y)`` for the numerical tolerance.
+
+    Returns
+    -------
+    dict
+        ``d_low`` and ``d_high`` (absolute endpoint differences), ``tolerance`` (float, or an array for a
+        vector output), ``validated`` (bool: every difference within the tolerance) and ``ndig``.
+
+    References
+    ----------
+    JCGM 101:2008, Evaluation of measurement data - Supplement 1 to the GUM - Propagation of distributions
+    using a Monte Carlo method, 7.9.2 and section 8.
     """
     mc_std = np.asarray(mc_std, dtype=float)
     scalar = mc_std.ndim == 0
@@ -130,18 +170,55 @@ def propagate(
 
     Parameters
     ----------
-    f : function of the inputs by name, returning a scalar or a 1-D vector.
-    inputs : the uncertain inputs (a sequence, or a mapping by name).
-    method : ``"eq31"``, ``"gum"`` or ``"monte_carlo"``.
-    correlation, covariance : between inputs, in the order given (one or the other).
-    level : coverage probability of the intervals.
-    coverage_factor : ``k`` of the GUM expanded uncertainty (default: the normal quantile for ``level``).
-    trials : Monte Carlo trials (default: adaptive, JCGM 101 7.9).
-    ndig : significant digits of u(y) the adaptive Monte Carlo and the 8 validation aim for.
-    seed : random seed (the same seed gives the same result).
-    max_trials : cap of the adaptive scheme; reaching it is reported (``converged=False``).
-    vectorized : False to call ``f`` once per trial.
-    budget : compute the per-input budget (for Monte Carlo it costs one extra run per input).
+    f : callable
+        Function of the inputs by keyword name, returning a scalar or a 1-D vector; vectorised over
+        trials for Monte Carlo unless ``vectorized=False``.
+    inputs : sequence or mapping of UncertainInput
+        The uncertain inputs (a sequence, or a mapping by name); names must be unique.
+    method : {"eq31", "gum", "monte_carlo"}, optional
+        The propagation: the paper's Eq. (31) bound, GUM first order, or JCGM 101 Monte Carlo.
+    correlation : numpy.ndarray or None, optional
+        Correlation matrix between the inputs, in the order given, shape (n, n).
+    covariance : numpy.ndarray or None, optional
+        Covariance matrix instead of ``correlation`` (its diagonal must be the squared standard
+        uncertainties).
+    level : float, optional
+        Coverage probability of the intervals, in (0, 1).
+    coverage_factor : float or None, optional
+        ``k`` of the GUM expanded uncertainty (default: the normal quantile for ``level``).
+    trials : int or None, optional
+        Monte Carlo trials (default: adaptive, JCGM 101 7.9).
+    ndig : int, optional
+        Significant digits of u(y) the adaptive Monte Carlo and the section 8 validation aim for.
+    seed : int or None, optional
+        Random seed (the same seed gives the same result).
+    max_trials : int, optional
+        Cap of the adaptive scheme; reaching it is reported (``converged=False``).
+    vectorized : bool, optional
+        False to call ``f`` once per trial.
+    budget : bool, optional
+        Compute the per-input budget (for Monte Carlo it costs one extra run per input).
+
+    Returns
+    -------
+    UncertainValue
+        Value, uncertainty (the Eq. (31) bound, or a standard uncertainty), coverage interval, budget,
+        and for Monte Carlo the trials, convergence, numerical tolerance and the GUM validation.
+
+    Raises
+    ------
+    ValueError
+        For an unknown method, a level outside (0, 1), duplicate or no inputs, both or an invalid
+        correlation or covariance, an ``f`` that is not finite at the nominal inputs or not vectorised, Monte
+        Carlo trials outside ``f``'s domain, or ``trials``/``max_trials`` too small.
+
+    References
+    ----------
+    Eq. (31) and Table 3 of the seed paper.
+    JCGM 100:2008, Evaluation of measurement data - Guide to the expression of uncertainty in measurement
+    (GUM), 5.1.2 and 5.2.2 (combined standard uncertainty) and 6.2-6.3 (expanded uncertainty).
+    JCGM 101:2008, Evaluation of measurement data - Supplement 1 to the GUM - Propagation of distributions
+    using a Monte Carlo method, 6.4.8, 7.7, 7.9 and section 8.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, not {method!r}")

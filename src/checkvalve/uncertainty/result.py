@@ -77,6 +77,14 @@ class UncertainValue:
         return max(self.budget, key=lambda e: float(np.sum(e.share))).name
 
     def to_dict(self) -> dict:
+        """The result as a JSON-ready dict.
+
+        Returns
+        -------
+        dict
+            Every field by name, numpy arrays and scalars as lists and floats, the budget as a list of dicts,
+            and the ``gum`` result reduced to its ``value`` and ``uncertainty``.
+        """
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
@@ -89,4 +97,5 @@ class UncertainValue:
         return out
 
     def to_json(self) -> str:
+        """:meth:`to_dict` as indented JSON text."""
         return json.dumps(self.to_dict(), indent=2)

@@ -1,7 +1,8 @@
 """The calibrated model: the parameter set with the calibrated values, and their uncertainty as groups.
 
-Reads the results of earlier recipes (the JSON each calibration writes) and returns what
-:func:`checkvalve.prediction.propagate_to_predictions` takes:
+Reads the results of earlier recipes (their typed results, :mod:`checkvalve.workflow.results`, as loaded
+from the JSON each calibration writes) and returns what
+:func:`checkvalve.workflow.prediction.propagate_to_predictions` takes:
 
 - **cd**: the four coefficients of Eq. 27 (and the Reynolds range of the data) into
   ``discharge.*``; one group with the fit's covariance.
@@ -17,27 +18,45 @@ Reads the results of earlier recipes (the JSON each calibration writes) and retu
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from checkvalve.estimation.contact.result import ParameterEstimate
 from checkvalve.parameters import ParameterSet, with_values
+from checkvalve.schemas import Record
 from checkvalve.workflow.prediction import CalibratedGroup
 
-__all__ = ["calibrated_model"]
+__all__ = ["HeldParameter", "calibrated_model"]
+
+
+@dataclass(frozen=True)
+class HeldParameter(Record):
+    """A fitted contact parameter held at the parameter set's value (``used``) in the predictions: the data
+    bound it on one side or not at all [``unit``]."""
+
+    recipe: str
+    parameter: str
+    key: str | None
+    identifiability: str
+    bound: float | None
+    fitted: float
+    unit: str
+    used: float | None = None
 
 
 def _cd(stage) -> tuple[dict[str, float], list[CalibratedGroup]]:
-    from checkvalve.estimation.cd import CD_PARAMETER_NAMES, OVERLAY_KEYS
+    from checkvalve.estimation.cd import OVERLAY_KEYS
 
-    d = stage.data
-    order = d.get("parameter_order", list(CD_PARAMETER_NAMES))
-    values = {key: d["parameters"][n]["value"] for key, n in zip(OVERLAY_KEYS, order, strict=True)}
-    values["discharge.re_min"], values["discharge.re_max"] = d["reynolds_range"]
+    d = stage.data.fit
+    order = d.parameter_order
+    values = {key: d.parameters[n].value for key, n in zip(OVERLAY_KEYS, order, strict=True)}
+    values["discharge.re_min"], values["discharge.re_max"] = d.reynolds_range
     group = CalibratedGroup(
         name=stage.name,
         label="Cd correlation, Eq. 27 (flow bench)",
         coordinates=tuple(order),
-        covariance=np.asarray(d["covariance"], dtype=float),
+        covariance=np.asarray(d.covariance, dtype=float),
         keys=OVERLAY_KEYS,
         log=(False,) * len(OVERLAY_KEYS),
         effect=np.eye(len(OVERLAY_KEYS)),
@@ -48,46 +67,40 @@ def _cd(stage) -> tuple[dict[str, float], list[CalibratedGroup]]:
 _WALD_MAX_RELATIVE = 0.25  # a fit without profiles: carried when its Gauss-Newton error is below this
 
 
-def _carried(p: dict) -> bool:
+def _carried(p: ParameterEstimate) -> bool:
     """Whether a fitted contact parameter is carried with a distribution: a two-sided profile interval,
     or, where no profile was computed, a Gauss-Newton relative error below :data:`_WALD_MAX_RELATIVE`."""
-    if p["identifiability"] == "not_profiled":
-        return p["value"] > 0 and p["stderr"] / p["value"] < _WALD_MAX_RELATIVE
-    return p["identifiability"] == "identifiable"
+    if p.identifiability == "not_profiled":
+        return p.value > 0 and p.stderr / p.value < _WALD_MAX_RELATIVE
+    return p.identifiability == "identifiable"
 
 
-def _contact(stage) -> tuple[dict[str, float], list[CalibratedGroup], list[dict]]:
+def _contact(stage) -> tuple[dict[str, float], list[CalibratedGroup], list[HeldParameter]]:
     from checkvalve.estimation.contact import FREE_PARAMETERS
 
-    d = stage.data
-    valve = d["valve"]
-    order = d["parameter_order"]
-    corr = np.asarray(d["correlation"], dtype=float)
+    d = stage.data.fit
+    valve = d.valve
+    order = d.parameter_order
+    corr = np.asarray(d.correlation, dtype=float)
     used, held = [], []
     for i, n in enumerate(order):
-        p = d["parameters"][n]
-        key = FREE_PARAMETERS[n][1]
-        if _carried(p) and key and FREE_PARAMETERS[n][0] == "log":
+        p = d.estimate(n)
+        key = FREE_PARAMETERS[n].key
+        if _carried(p) and key and FREE_PARAMETERS[n].scale == "log":
             used.append(i)
         else:
             held.append(
-                {
-                    "recipe": stage.name,
-                    "parameter": n,
-                    "key": key.format(v=valve) if key else None,
-                    "identifiability": p["identifiability"],
-                    "bound": p["bound"],
-                    "fitted": p["value"],
-                    "unit": p["unit"],
-                }
+                HeldParameter(
+                    stage.name, n, key.format(v=valve) if key else None, p.identifiability, p.bound, p.value, p.unit
+                )
             )
     if not used:
         return {}, [], held
     names = [order[i] for i in used]
-    keys = tuple(FREE_PARAMETERS[n][1].format(v=valve) for n in names)
-    rel = np.array([d["parameters"][n]["stderr"] / d["parameters"][n]["value"] for n in names])
+    keys = tuple(FREE_PARAMETERS[n].key.format(v=valve) for n in names)
+    rel = np.array([d.estimate(n).stderr / d.estimate(n).value for n in names])
     cov = corr[np.ix_(used, used)] * np.outer(rel, rel)
-    values = {k: d["parameters"][n]["value"] for k, n in zip(keys, names, strict=True)}
+    values = {k: d.estimate(n).value for k, n in zip(keys, names, strict=True)}
     groups = [
         CalibratedGroup(
             name=stage.name,
@@ -99,28 +112,48 @@ def _contact(stage) -> tuple[dict[str, float], list[CalibratedGroup], list[dict]
             effect=np.eye(len(keys)),
         )
     ]
-    scale = d.get("scale_factor")
+    scale = stage.data.scale_factor
     if scale:
         groups.append(
             CalibratedGroup(
                 name=f"{stage.name}: LTS scale factor",
                 label=f"{valve} LTS scale factor (optics, Eqs. 29-41), through the contact fit",
                 coordinates=("ln s",),
-                covariance=np.array([[scale["u_relative"] ** 2]]),
+                covariance=np.array([[scale.u_relative**2]]),
                 keys=keys,
                 log=(True,) * len(keys),
-                effect=np.array([[scale["sensitivity"][n]] for n in names]),
+                effect=np.array([[scale.sensitivity[n]] for n in names]),
             )
         )
     return values, groups, held
 
 
-def calibrated_model(base: ParameterSet, stages: Sequence) -> tuple[ParameterSet, list[CalibratedGroup], list[dict]]:
+def calibrated_model(
+    base: ParameterSet, stages: Sequence
+) -> tuple[ParameterSet, list[CalibratedGroup], list[HeldParameter]]:
     """``base`` with the calibrated values of ``stages`` (cd and contact results), the uncertainty
-    groups, and the fitted parameters that are held at ``base`` (not identifiable on both sides)."""
+    groups, and the fitted parameters that are held at ``base`` (not identifiable on both sides).
+
+    Parameters
+    ----------
+    base : ParameterSet
+        The parameter set the calibrated values replace entries of.
+    stages : sequence of StageResult
+        Successful ``cd`` and ``contact`` stages (:class:`checkvalve.workflow.runner.StageResult`), in the
+        order their values are applied (a later stage wins on a shared entry).
+
+    Returns
+    -------
+    pset : ParameterSet
+        ``base`` with the calibrated values, named ``"calibrated"``.
+    groups : list of CalibratedGroup
+        The uncertainty groups, one per cd fit, one or two per contact fit (see the module docstring).
+    held : list of HeldParameter
+        The contact parameters kept at ``base``'s value, with that value as ``used`` [``unit``].
+    """
     values: dict[str, float] = {}
     groups: list[CalibratedGroup] = []
-    held: list[dict] = []
+    held: list[HeldParameter] = []
     for st in stages:
         if st.kind == "cd":
             v, g = _cd(st)
@@ -130,6 +163,5 @@ def calibrated_model(base: ParameterSet, stages: Sequence) -> tuple[ParameterSet
         values.update(v)
         groups += g
     flat = base.flat()
-    for h in held:
-        h["used"] = flat.get(h["key"]) if h["key"] else None
+    held = [replace(h, used=flat.get(h.key) if h.key else None) for h in held]
     return with_values(base, values, "calibrated"), groups, held

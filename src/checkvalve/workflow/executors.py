@@ -20,7 +20,18 @@ _CONNECT_TIMEOUT_S = 10
 
 
 def check_scheduler(scheduler: str) -> None:
-    """Connect to a Dask scheduler and disconnect: a wrong address fails before any work is done."""
+    """Connect to a Dask scheduler and disconnect: a wrong address fails before any work is done.
+
+    Parameters
+    ----------
+    scheduler : str
+        The scheduler's address, such as ``tcp://HOST:PORT``.
+
+    Raises
+    ------
+    ParameterError
+        If ``distributed`` is not installed or the scheduler cannot be reached within 10 s.
+    """
     with open_executor(scheduler):
         pass
 
@@ -33,6 +44,23 @@ def open_executor(scheduler: str | None = None, workers: int | None = None) -> I
     Local processes are started with ``spawn`` (a clean interpreter each; CasADi and CVODES state is
     never forked), so a script that calls this must guard its entry point with
     ``if __name__ == "__main__":``, as the ``calibrate`` command does.
+
+    Parameters
+    ----------
+    scheduler : str or None, optional
+        A Dask scheduler's address; ``None`` or empty for local processes.
+    workers : int or None, optional
+        The number of local processes (ignored with a scheduler); default: one per core.
+
+    Yields
+    ------
+    concurrent.futures.Executor
+        The executor, shut down (or the Dask client closed) when the ``with`` block ends.
+
+    Raises
+    ------
+    ParameterError
+        If ``distributed`` is not installed or the scheduler cannot be reached within 10 s.
     """
     if scheduler:
         try:

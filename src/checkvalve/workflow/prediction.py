@@ -32,9 +32,21 @@ import numpy as np
 
 from checkvalve.errors import CheckvalveError
 from checkvalve.parameters import OperatingCondition, ParameterSet, with_values
+from checkvalve.schemas import Record, entry
 from checkvalve.uncertainty import validate_gum
 
-__all__ = ["CalibratedGroup", "PREDICTIONS", "prediction_values", "propagate_to_predictions"]
+__all__ = [
+    "CalibratedGroup",
+    "PREDICTIONS",
+    "GumInterval",
+    "MonteCarloInterval",
+    "Jcgm101Check",
+    "Prediction",
+    "ConditionPredictions",
+    "Propagation",
+    "prediction_values",
+    "propagate_to_predictions",
+]
 
 _CC = 1e6  # m^3 -> cm^3
 
@@ -77,6 +89,78 @@ class CalibratedGroup:
         return np.sqrt(np.clip(lam, 0.0, None)), vec
 
 
+@dataclass(frozen=True)
+class GumInterval(Record):
+    """First order (GUM): standard uncertainty ``u``, ``y +- 1.96 u``, each group's share of the variance and
+    part of ``u``, and the second-order term over one standard deviation in units of ``u`` (None: not computable)."""
+
+    u: float | None
+    ci95: tuple[float | None, float | None]
+    budget_share: dict[str, float | None]
+    budget_u: dict[str, float | None]
+    nonlinearity: float | None
+
+
+@dataclass(frozen=True)
+class MonteCarloInterval(Record):
+    """Monte Carlo (JCGM 101): mean, standard deviation, the 2.5 % and 97.5 % quantiles with their bootstrap
+    standard errors, the valid samples, and whether the interval holds the nominal prediction."""
+
+    mean: float
+    std: float
+    ci95: tuple[float, float]
+    ci95_endpoint_se: tuple[float, float]
+    samples: int
+    contains_nominal: bool
+
+
+@dataclass(frozen=True)
+class Jcgm101Check(Record):
+    """JCGM 101 section 8: the endpoint differences of the GUM and Monte Carlo intervals against the numerical
+    tolerance (``ndig`` significant digits of ``u``), and whether they are within two bootstrap standard errors."""
+
+    d_low: float
+    d_high: float
+    tolerance: float
+    validated: bool
+    ndig: float
+    within_sampling_noise: bool
+
+
+@dataclass(frozen=True)
+class Prediction(Record):
+    """One predicted quantity at one condition [``unit``]: nominal, GUM and Monte Carlo (None with fewer than
+    two valid samples, and then no ``values``), their comparison, and the Monte Carlo values."""
+
+    label: str
+    unit: str
+    nominal: float
+    gum: GumInterval
+    monte_carlo: MonteCarloInterval | None
+    jcgm101_section8: Jcgm101Check | None
+    values: tuple[float, ...] | None = entry(optional=True, default=None)
+
+
+@dataclass(frozen=True)
+class ConditionPredictions(Record):
+    """The predictions at one condition, and the solves that failed (left out; the first five reasons)."""
+
+    failed_points: int
+    failure_reasons: tuple[str, ...]
+    predictions: dict[str, Prediction]
+
+
+@dataclass(frozen=True)
+class Propagation(Record):
+    """What :func:`propagate_to_predictions` computed: the predictions per condition, the Monte Carlo samples
+    and seed, and the number of GUM solves."""
+
+    conditions: dict[str, ConditionPredictions]
+    samples: int
+    seed: int
+    gum_points: int
+
+
 def _moved(pset: ParameterSet, groups: Sequence[CalibratedGroup], shifts: Sequence[np.ndarray]) -> dict[str, float]:
     """Parameter-set entries after moving each group's coordinates by ``shifts[g]``."""
     flat = pset.flat()
@@ -90,7 +174,19 @@ def _moved(pset: ParameterSet, groups: Sequence[CalibratedGroup], shifts: Sequen
 
 
 def prediction_values(result) -> dict[str, float | None]:
-    """The predicted quantities of one cyclic steady state (a ``SimulationResult``), unrounded."""
+    """The predicted quantities of one cyclic steady state (a ``SimulationResult``), unrounded.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A cyclic steady state of the pump.
+
+    Returns
+    -------
+    dict of str to float or None
+        By name of :data:`PREDICTIONS`, the value in that entry's unit (cc/rev, %, deg ATDC); ``None``
+        where the quantity does not exist (e.g. a valve that never closes).
+    """
     return {name: (None if (v := read(result)) is None else float(v)) for name, (_, _, read) in PREDICTIONS.items()}
 
 
@@ -175,11 +271,10 @@ def _bootstrap_se(y: np.ndarray, rng: np.random.Generator) -> tuple[float, float
     return float(np.std(q[0], ddof=1)), float(np.std(q[1], ddof=1))
 
 
-def _summary(name, y0, mc, gum_pm, groups, gum_group, rng) -> dict:
+def _summary(name, y0, mc, gum_pm, groups, gum_group, rng) -> Prediction:
     """``gum_pm``: per principal axis, the prediction one standard deviation up and down; ``gum_group``:
     the group of each axis."""
     label, unit, _ = PREDICTIONS[name]
-    out: dict = {"label": label, "unit": unit, "nominal": y0}
     y = np.array([v for v in mc if v is not None], dtype=float)
     # GUM: u^2 = sum over groups of sum over principal axes (c_a sd_a)^2, c_a sd_a = (y+ - y-) / 2
     parts = {g.name: 0.0 for g in groups}
@@ -188,34 +283,31 @@ def _summary(name, y0, mc, gum_pm, groups, gum_group, rng) -> dict:
         parts[groups[gi].name] += ((plus - minus) / 2.0) ** 2
         curvature = max(curvature, abs(plus + minus - 2.0 * y0) / 2.0)
     u = math.sqrt(sum(parts.values()))
-    out["gum"] = {
-        "u": u,
-        "ci95": [y0 - _Z95 * u, y0 + _Z95 * u],
-        "budget_share": {k: (v / u**2 if u > 0 else 0.0) for k, v in parts.items()},
-        "budget_u": {k: math.sqrt(v) for k, v in parts.items()},
+    gum = GumInterval(
+        u=u,
+        ci95=(y0 - _Z95 * u, y0 + _Z95 * u),
+        budget_share={k: (v / u**2 if u > 0 else 0.0) for k, v in parts.items()},
+        budget_u={k: math.sqrt(v) for k, v in parts.items()},
         # second-order term over one sd in units of u: near 0 the first order is enough; near 1 it is not
-        "nonlinearity": curvature / u if u > 0 else 0.0,
-    }
-    if y.size >= 2:
-        lo, hi = np.quantile(y, [0.025, 0.975])
-        se_lo, se_hi = _bootstrap_se(y, rng)
-        std = float(np.std(y, ddof=1))
-        check = validate_gum(out["gum"]["ci95"], (lo, hi), std, ndig=2)
-        out["monte_carlo"] = {
-            "mean": float(np.mean(y)),
-            "std": std,
-            "ci95": [float(lo), float(hi)],
-            "ci95_endpoint_se": [se_lo, se_hi],
-            "samples": int(y.size),
-            "contains_nominal": bool(lo <= y0 <= hi),
-        }
-        check["within_sampling_noise"] = bool(check["d_low"] <= 2 * se_lo and check["d_high"] <= 2 * se_hi)
-        out["jcgm101_section8"] = {k: (float(v) if not isinstance(v, bool) else v) for k, v in check.items()}
-        out["values"] = y.tolist()
-    else:
-        out["monte_carlo"] = None
-        out["jcgm101_section8"] = None
-    return out
+        nonlinearity=curvature / u if u > 0 else 0.0,
+    )
+    if y.size < 2:
+        return Prediction(label, unit, y0, gum, None, None)
+    lo, hi = np.quantile(y, [0.025, 0.975])
+    se_lo, se_hi = _bootstrap_se(y, rng)
+    std = float(np.std(y, ddof=1))
+    check = validate_gum(gum.ci95, (lo, hi), std, ndig=2)
+    monte_carlo = MonteCarloInterval(
+        mean=float(np.mean(y)),
+        std=std,
+        ci95=(float(lo), float(hi)),
+        ci95_endpoint_se=(se_lo, se_hi),
+        samples=int(y.size),
+        contains_nominal=bool(lo <= y0 <= hi),
+    )
+    check["within_sampling_noise"] = bool(check["d_low"] <= 2 * se_lo and check["d_high"] <= 2 * se_hi)
+    section8 = Jcgm101Check(**{k: (float(v) if not isinstance(v, bool) else v) for k, v in check.items()})
+    return Prediction(label, unit, y0, gum, monte_carlo, section8, tuple(y.tolist()))
 
 
 def propagate_to_predictions(
@@ -227,12 +319,50 @@ def propagate_to_predictions(
     executor,
     progress: Callable[[int, int], None] | None = None,
     batch: int = 4,
-) -> dict:
+) -> tuple[Propagation, dict]:
     """Monte Carlo and GUM uncertainty of the predictions at each condition (see the module docstring).
 
-    ``pset`` holds the calibrated nominal values; ``executor`` is any ``concurrent.futures``-style
-    executor (a process pool, or a Dask ``Client.get_executor()``). Returns a JSON-ready dict keyed by
-    condition name, plus ``nominal`` results (``SimulationResult`` objects, not serialised) for plots.
+    Parameters
+    ----------
+    pset : ParameterSet
+        The calibrated nominal values.
+    groups : sequence of CalibratedGroup
+        The independent groups of calibrated coordinates with their covariances.
+    conditions : sequence of OperatingCondition
+        The operating conditions to predict at.
+    samples : int
+        Monte Carlo draws per condition (at least 2).
+    seed : int
+        Seed of the draws (``seed + 1`` seeds the bootstrap of the interval endpoints).
+    executor : concurrent.futures.Executor
+        Any ``concurrent.futures``-style executor (a process pool, or a Dask ``Client.get_executor()``).
+    progress : callable, optional
+        Called as ``progress(done, total)`` with the parameter points solved so far.
+    batch : int, optional
+        Parameter points per executor task.
+
+    Returns
+    -------
+    propagation : Propagation
+        The GUM and Monte Carlo results of every prediction at every condition.
+    nominal : dict of str to SimulationResult
+        The nominal cyclic steady states by condition name (for plots and ``pump.json``).
+
+    Raises
+    ------
+    ValueError
+        If ``samples`` is below 2.
+    SolverError
+        If the nominal cyclic steady state of a condition does not converge.
+
+    References
+    ----------
+    .. [1] JCGM 100:2008 (GUM), Evaluation of measurement data -- Guide to the expression of uncertainty
+       in measurement, section 5.1 (law of propagation of uncertainty) and section 6 (expanded
+       uncertainty, here ``k = 1.96``).
+    .. [2] JCGM 101:2008, Supplement 1 to the GUM -- Propagation of distributions using a Monte Carlo
+       method, section 7 (the Monte Carlo method; 7.7, the probabilistically symmetric coverage interval)
+       and section 8 (validation of the GUM uncertainty framework).
     """
     from checkvalve.errors import SolverError
     from checkvalve.simulation import PumpSimulator
@@ -260,14 +390,14 @@ def propagate_to_predictions(
     for owner, res in zip(owners, results, strict=True):
         per_condition[owner].extend(res)
     rng = np.random.default_rng(seed + 1)
-    out: dict = {"conditions": {}, "samples": samples, "seed": seed, "gum_points": len(gum_pts)}
+    out: dict[str, ConditionPredictions] = {}
     gum_group = [gi for gi, _ in gum_pts[::2]]
     for c in conditions:
         res = per_condition[c.name]
         gum_res, mc_res = res[: len(gum_pts)], res[len(gum_pts) :]
         failures = [r for r in res if isinstance(r, str)]
         y0s = prediction_values(nominal[c.name])
-        entry: dict = {"failed_points": len(failures), "failure_reasons": sorted(set(failures))[:5], "predictions": {}}
+        predictions = {}
         for name in PREDICTIONS:
             y0 = y0s[name]
             if y0 is None:
@@ -280,7 +410,6 @@ def propagate_to_predictions(
                 else:
                     gum_pm.append((plus[name], minus[name]))
             mc = [r[name] for r in mc_res if not isinstance(r, str)]
-            entry["predictions"][name] = _summary(name, y0, mc, gum_pm, groups, gum_group, rng)
-        out["conditions"][c.name] = entry
-    out["nominal"] = nominal
-    return out
+            predictions[name] = _summary(name, y0, mc, gum_pm, groups, gum_group, rng)
+        out[c.name] = ConditionPredictions(len(failures), tuple(sorted(set(failures))[:5]), predictions)
+    return Propagation(out, samples, seed, len(gum_pts)), nominal

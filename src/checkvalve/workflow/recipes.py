@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from checkvalve import __version__, tomlfile
+from checkvalve.choices import LOSSES, PHASES, VALVES
 from checkvalve.errors import ParameterError
 from checkvalve.io.output import file_sha256
 
@@ -132,16 +133,62 @@ class Recipe:
     needs: dict[str, tuple[str, ...]]
 
     def get(self, key: str, default: Any = None) -> Any:
+        """The value of a ``section.key`` entry of the recipe.
+
+        Parameters
+        ----------
+        key : str
+            The entry, such as ``"fit.loss"``.
+        default : object, optional
+            What to return when the recipe does not give it.
+
+        Returns
+        -------
+        object
+            The TOML value, or ``default``.
+        """
         section, _, name = key.partition(".")
         return self.doc.get(section, {}).get(name, default)
 
     def file(self, key: str) -> Path:
+        """The (first) resolved file path of a file entry.
+
+        Parameters
+        ----------
+        key : str
+            A file entry, such as ``"inputs.data"``.
+
+        Returns
+        -------
+        Path
+            The absolute path, checked to exist when the recipe was loaded.
+
+        Raises
+        ------
+        KeyError
+            If the recipe names no file under ``key``.
+        """
         return self.files[key][0]
 
     def error(self, key: str, message: str) -> ParameterError:
+        """An error about one entry of this recipe, naming the file and the key (returned, not raised).
+
+        Parameters
+        ----------
+        key : str
+            The entry the error is about.
+        message : str
+            What is wrong with it.
+
+        Returns
+        -------
+        ParameterError
+            The exception, for the caller to raise.
+        """
         return ParameterError(f"{self.path}: {key}: {message}")
 
     def upstream(self) -> tuple[str, ...]:
+        """The names of the recipes whose results this one reads, each once, in the order of the keys."""
         return tuple(dict.fromkeys(n for names in self.needs.values() for n in names))
 
     @cached_property
@@ -164,7 +211,25 @@ def _flat(doc: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def load_recipe(path: str | Path) -> Recipe:
-    """Read and check one recipe: key names and types, that every named file exists."""
+    """Read and check one recipe: key names and types, that every named file exists.
+
+    Parameters
+    ----------
+    path : str or Path
+        The recipe's TOML file; its stem is the recipe's name, and its folder the base of relative paths.
+
+    Returns
+    -------
+    Recipe
+        The parsed recipe, file paths resolved.
+
+    Raises
+    ------
+    ParameterError
+        If the file is not valid TOML, the kind is missing or unknown, a key is unknown, of the wrong type
+        or missing, a named file does not exist, or a value is not valid for the model (free parameters,
+        valve, phases, bounds, conditions, loss, sample counts).
+    """
     path = Path(path)
     doc = tomlfile.read_toml(path, ParameterError, "recipe")
     head = doc.get("recipe")
@@ -241,11 +306,11 @@ def _check_values(recipe: Recipe) -> None:
             raise recipe.error(
                 "fit.free", f"Eq. 27 is fitted with all four coefficients ({', '.join(CD_PARAMETER_NAMES)})"
             )
-        _choice(recipe, "fit.loss", get("fit.loss", "linear"), ("linear", "soft_l1", "huber"))
+        _choice(recipe, "fit.loss", get("fit.loss", "linear"), LOSSES)
     elif recipe.kind == "contact":
-        from checkvalve.estimation.contact import DEFAULT_FREE, FREE_PARAMETERS, PHASES
+        from checkvalve.estimation.contact import DEFAULT_FREE, FREE_PARAMETERS
 
-        _choice(recipe, "fit.valve", get("fit.valve"), ("inlet", "delivery"))
+        _choice(recipe, "fit.valve", get("fit.valve"), VALVES)
         if not recipe.files.get("inputs.traces") and not recipe.needs.get("inputs.traces_from"):
             raise recipe.error("inputs.traces", "missing: give trace files, or import recipes as inputs.traces_from")
         free = get("fit.free", list(DEFAULT_FREE))
@@ -260,8 +325,8 @@ def _check_values(recipe: Recipe) -> None:
                 raise recipe.error(key, f"{name!r} is not among fit.free ({', '.join(free)})")
             if not isinstance(pair, list) or len(pair) != 2:
                 raise recipe.error(key, f"expected [lower, upper], not {pair!r}")
-            lo, hi = (_bound(recipe, key, v, FREE_PARAMETERS[name][2]) for v in pair)
-            if not lo < hi or (FREE_PARAMETERS[name][0] == "log" and lo <= 0):
+            lo, hi = (_bound(recipe, key, v, FREE_PARAMETERS[name].unit) for v in pair)
+            if not lo < hi or (FREE_PARAMETERS[name].scale == "log" and lo <= 0):
                 raise recipe.error(key, f"expected 0 < lower < upper for a parameter fitted in log space, not {pair!r}")
     elif recipe.kind == "pump":
         from checkvalve.parameters import condition_names
@@ -277,18 +342,51 @@ def _check_values(recipe: Recipe) -> None:
 
 
 def contact_bounds(recipe: Recipe) -> tuple[tuple[str, float, float], ...]:
-    """The ``fit.bounds`` of a contact recipe in SI, for :class:`ContactSettings`."""
+    """The ``fit.bounds`` of a contact recipe in SI, for :class:`ContactSettings`.
+
+    Parameters
+    ----------
+    recipe : Recipe
+        A contact recipe; each bound is a number in SI or a string with a unit, such as ``"1e4 N/m"``.
+
+    Returns
+    -------
+    tuple of (str, float, float)
+        ``(parameter, lower, upper)`` per bounded parameter, in the parameter's SI unit.
+
+    Raises
+    ------
+    ParameterError
+        If a bound is neither a number nor a quantity in a unit compatible with the parameter's.
+    """
     from checkvalve.estimation.contact import FREE_PARAMETERS
 
     out = []
     for name, pair in recipe.get("fit.bounds", {}).items():
-        lo, hi = (_bound(recipe, f"fit.bounds.{name}", v, FREE_PARAMETERS[name][2]) for v in pair)
+        lo, hi = (_bound(recipe, f"fit.bounds.{name}", v, FREE_PARAMETERS[name].unit) for v in pair)
         out.append((name, lo, hi))
     return tuple(out)
 
 
 def load_recipes(folder: str | Path) -> dict[str, Recipe]:
-    """Every ``*.toml`` recipe of ``folder``, checked, with every named earlier result present."""
+    """Every ``*.toml`` recipe of ``folder``, checked, with every named earlier result present.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The recipe folder.
+
+    Returns
+    -------
+    dict of str to Recipe
+        The recipes by name, in file-name order.
+
+    Raises
+    ------
+    ParameterError
+        If the folder does not exist or holds no recipe, a recipe is not valid (see :func:`load_recipe`),
+        or a recipe reads the result of a recipe that is not in the folder or is of the wrong kind.
+    """
     folder = Path(folder)
     if not folder.is_dir():
         raise ParameterError(f"{folder}: no such recipe folder")
@@ -311,6 +409,23 @@ def dependency_order(recipes: Mapping[str, Recipe], targets: list[str] | None = 
 
     There is no cycle to fear: a kind takes results only of kinds before it in
     refractive -> lts -> contact -> pump (and cd -> pump), which :func:`load_recipes` checks.
+
+    Parameters
+    ----------
+    recipes : Mapping of str to Recipe
+        The recipes by name, as :func:`load_recipes` gives them.
+    targets : list of str or None, optional
+        The recipes wanted; ``None`` or empty for all of them.
+
+    Returns
+    -------
+    list of str
+        Recipe names, each after every recipe it reads results from.
+
+    Raises
+    ------
+    KeyError
+        If a target is not a recipe name.
     """
     order: list[str] = []
 
@@ -345,7 +460,22 @@ def code_hash() -> str:
 
 def content_hash(recipe: Recipe, upstream: Mapping[str, str], extra: Mapping[str, Any] | None = None) -> str:
     """The hash a result is cached under: the recipe's content, its input files' bytes, the hashes of
-    the results it reads, the code version, and ``extra`` (e.g. options given on the command line)."""
+    the results it reads, the code version, and ``extra`` (e.g. options given on the command line).
+
+    Parameters
+    ----------
+    recipe : Recipe
+        The recipe.
+    upstream : Mapping of str to str
+        The content hashes of the results it reads, by recipe name.
+    extra : Mapping of str to object, optional
+        Further settings the result depends on (JSON-serialisable, or turned into text).
+
+    Returns
+    -------
+    str
+        The SHA-256 hex digest.
+    """
     payload = {
         "kind": recipe.kind,
         "doc": recipe.doc,

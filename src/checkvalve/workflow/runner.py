@@ -13,7 +13,6 @@ NaN, a bad key) is not a status: it stops the run with a one-line error naming t
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import shutil
@@ -24,9 +23,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from checkvalve import __version__
-from checkvalve.errors import CheckvalveError, OutputExistsError, ParameterError
+from checkvalve.errors import CheckvalveError, DatasetError, OutputExistsError, ParameterError
 from checkvalve.io.output import utc_now
+from checkvalve.schemas import Record, entry
 from checkvalve.workflow.recipes import Recipe, contact_bounds, content_hash, dependency_order
+from checkvalve.workflow.results import STAGE_RESULTS, FileRef
 from checkvalve.workflow.stages import IMPORTED_TRACE
 
 __all__ = ["StageResult", "RunContext", "RESULT_FILE", "run_recipes", "require_targets", "print_progress"]
@@ -45,40 +46,40 @@ RESULT_FILE = {
 }
 
 
-@dataclass(frozen=True)
-class StageResult:
-    """One recipe's run (or its cached record) and its main result, loaded."""
+@dataclass(frozen=True, kw_only=True)
+class StageResult(Record):
+    """One recipe's run (or its cached record) and its main result, loaded.
+
+    Its record, ``stage.json``: name, kind, status, content hash, message, the files written, the run time
+    [s], when, the input files by recipe key, the checkvalve version. Not in it: the folder, whether it came
+    from the cache, and ``data``, the typed main result (:data:`checkvalve.workflow.results.STAGE_RESULTS`;
+    None where the stage wrote none, e.g. a failed fit).
+    """
 
     name: str
     kind: str
     status: str
     hash: str
-    message: str
-    out_dir: Path
-    files: tuple[str, ...]
-    wall_time_s: float
-    created: str
-    cached: bool = False
-    inputs: dict = field(default_factory=dict)  # key -> [{"path", "sha256"}]
-    data: dict = field(default_factory=dict, repr=False)
+    message: str = ""
+    files: tuple[str, ...] = ()
+    wall_time_s: float = 0.0
+    created: str = ""
+    inputs: dict[str, tuple[FileRef, ...]] = field(default_factory=dict)
+    checkvalve: str = __version__
+    out_dir: Path = entry(transient=True, default=Path())
+    cached: bool = entry(transient=True, default=False)
+    data: Record | None = entry(transient=True, default=None, repr=False)
 
     @property
     def ok(self) -> bool:
         return self.status == "ok"
 
-    def record(self) -> dict:
-        return {
-            "name": self.name,
-            "kind": self.kind,
-            "status": self.status,
-            "hash": self.hash,
-            "message": self.message,
-            "files": list(self.files),
-            "wall_time_s": self.wall_time_s,
-            "created": self.created,
-            "inputs": self.inputs,
-            "checkvalve": __version__,
-        }
+    def summary(self) -> str:
+        """One line: name, kind, status, run time or cache, message (the list ``calibrate run`` prints)."""
+        where = "cached" if self.cached else f"{self.wall_time_s:.1f} s"
+        return (
+            f"  {self.name:18s} {self.kind:11s} {self.status:8s} ({where}){'  ' + self.message if self.message else ''}"
+        )
 
 
 @dataclass(frozen=True)
@@ -93,39 +94,32 @@ class RunContext:
     progress: Callable[[str], None] | None = None
 
     def say(self, message: str) -> None:
+        """Report progress: to ``progress`` if set, and to the module's logger at INFO level.
+
+        Parameters
+        ----------
+        message : str
+            One line, without a trailing newline.
+        """
         if self.progress:
             self.progress(message)
         log.info(message)
 
 
 def _load_record(out: Path, digest: str) -> StageResult | None:
-    path = out / _RECORD
     try:
-        rec = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
+        rec = StageResult.from_json((out / _RECORD).read_text())
+    except (OSError, DatasetError):
         return None
-    if rec.get("hash") != digest or not all((out / f).is_file() for f in rec.get("files", [])):
+    if rec.hash != digest or not all((out / f).is_file() for f in rec.files):
         return None
-    return StageResult(
-        name=rec["name"],
-        kind=rec["kind"],
-        status=rec["status"],
-        hash=digest,
-        message=rec.get("message", ""),
-        out_dir=out,
-        files=tuple(rec.get("files", [])),
-        wall_time_s=float(rec.get("wall_time_s", 0.0)),
-        created=rec.get("created", ""),
-        cached=True,
-        inputs=rec.get("inputs", {}),
-        data=_main_result(out, rec["kind"]),
-    )
+    return replace(rec, out_dir=out, cached=True, data=_main_result(out, rec.kind))
 
 
-def _main_result(out: Path, kind: str) -> dict:
-    """The recipe's main result file, loaded ({} where it wrote none, e.g. a failed fit)."""
+def _main_result(out: Path, kind: str) -> Record | None:
+    """The recipe's main result file, loaded as its kind's class (None where it wrote none, e.g. a failed fit)."""
     path = out / RESULT_FILE[kind]
-    return json.loads(path.read_text()) if path.is_file() else {}
+    return STAGE_RESULTS[kind].from_json(path.read_text()) if path.is_file() else None
 
 
 def _clear(out: Path) -> None:
@@ -150,14 +144,14 @@ def _run_import(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: Ru
 
 
 def _run_refractive(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
-    from checkvalve.workflow.stages import calibrate_refractive
+    from checkvalve.workflow.optics_stages import calibrate_refractive
 
     run = calibrate_refractive(r.file("inputs.data"), out, r.get("options.trials"), r.get("options.seed", 0), True)
     return run.files, True, ""
 
 
 def _run_lts(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
-    from checkvalve.workflow.stages import calibrate_lts_geometry
+    from checkvalve.workflow.optics_stages import calibrate_lts_geometry
 
     src = r.get("inputs.indices_from")
     indices = inputs[src].out_dir / RESULT_FILE["refractive"] if src else None
@@ -253,7 +247,13 @@ def _extra(recipe: Recipe, ctx: RunContext) -> dict:
 
 
 def print_progress(message: str) -> None:
-    """Progress on stderr (what the command line shows; module level, so that worker processes can use it)."""
+    """Progress on stderr (what the command line shows; module level, so that worker processes can use it).
+
+    Parameters
+    ----------
+    message : str
+        One line; it is printed indented by two spaces.
+    """
     print(f"  {message}", file=sys.stderr, flush=True)
 
 
@@ -304,6 +304,32 @@ def run_recipes(
     Recipes whose inputs are all done run together (see :func:`_execute_all`).
     ``strict_upstream``: an input recipe that failed raises :class:`ParameterError` naming the recipe
     and the key (``calibrate run``); otherwise the recipe is recorded as ``skipped`` (``calibrate report``).
+
+    Parameters
+    ----------
+    recipes : Mapping of str to Recipe
+        The recipes by name (:func:`checkvalve.workflow.recipes.load_recipes`).
+    targets : sequence of str or None, optional
+        The recipes to run, with what they need; ``None`` or empty for all.
+    ctx : RunContext or None, optional
+        Output folder, options, progress and executor settings; default ``RunContext()``.
+    strict_upstream : bool, optional
+        Raise instead of skipping when an input recipe did not succeed.
+
+    Returns
+    -------
+    dict of str to StageResult
+        The stages by name, with their main results loaded as ``data``.
+
+    Raises
+    ------
+    ParameterError
+        If an input recipe failed or was skipped and ``strict_upstream`` is true, or a recipe's input is
+        bad (the message then names the recipe's file).
+    DatasetError
+        If a recipe's data file cannot be read as its kind expects (named likewise).
+    OutputExistsError
+        If a recipe's output folder exists and is not a checkvalve result folder.
     """
     ctx = ctx or RunContext()
     done: dict[str, StageResult] = {}
@@ -322,7 +348,9 @@ def run_recipes(
                 why = f"the earlier result {n!r} {done[n].status}" + (f": {done[n].message}" if done[n].message else "")
                 if strict_upstream:
                     raise r.error(key, why)
-                done[name] = StageResult(name, r.kind, "skipped", digest, why, out, (), 0.0, utc_now())
+                done[name] = StageResult(
+                    name=name, kind=r.kind, status="skipped", hash=digest, message=why, out_dir=out, created=utc_now()
+                )
                 ctx.say(f"{name}: skipped ({why})")
                 continue
             cached = None if ctx.force else _load_record(out, digest)
@@ -346,16 +374,30 @@ def run_recipes(
                 files=files,
                 wall_time_s=wall,
                 created=utc_now(),
-                inputs=r.input_files,
+                inputs={k: tuple(FileRef(**f) for f in fs) for k, fs in r.input_files.items()},
             )
             out.mkdir(parents=True, exist_ok=True)
-            (out / _RECORD).write_text(json.dumps(stage.record(), indent=2))
+            (out / _RECORD).write_text(stage.to_json())
             done[r.name] = replace(stage, data=_main_result(out, r.kind))
             ctx.say(f"{r.name}: {stage.status} in {wall:.1f} s" + (f" ({message})" if message else ""))
     return done
 
 
 def require_targets(recipes: Mapping[str, Recipe], targets: Sequence[str]) -> None:
+    """Check that every target names a recipe, before anything runs.
+
+    Parameters
+    ----------
+    recipes : Mapping of str to Recipe
+        The recipes by name.
+    targets : sequence of str
+        The recipe names asked for.
+
+    Raises
+    ------
+    ParameterError
+        If a target is not the name of a recipe.
+    """
     for t in targets:
         if t not in recipes:
             raise ParameterError(f"no recipe {t!r} (recipes: {', '.join(recipes)})")

@@ -1,13 +1,34 @@
 """The calibration stages end to end: read the inputs, fit (or predict), write the result files.
 
-Each ``calibrate_*`` function is what one CLI subcommand calls; the recipes of ``calibrate run`` /
+Each ``calibrate_*`` function is what one CLI subcommand calls (the optics stages are in
+:mod:`checkvalve.workflow.optics_stages`); the recipes of ``calibrate run`` /
 ``calibrate report`` call the same functions (:mod:`checkvalve.workflow.runner`), and the pump stage,
 :func:`predict_pump`, too.
+
+The shared parameters: the stage functions take these with the same meaning; each function's docstring
+names the ones it takes and refers here.
+
+out_dir : str or Path or None
+    The output folder, created if needed; ``None`` (where allowed) for the function's default under
+    ``reports/``.
+force : bool
+    Replace existing result files; without it an existing file is an :class:`OutputExistsError`,
+    raised before anything is written.
+overlays : sequence of str or Path
+    Parameter-set overlay TOML files applied, in order, over the packaged parameter set.
+sets : sequence of str
+    ``--set``-style ``key=value`` entries applied after the overlays.
+toml_path : str or Path
+    The experiment description (TOML) the optics calibration reads.
+trials : int or None
+    Monte Carlo trials of the uncertainty evaluation; ``None`` for the adaptive procedure of
+    JCGM 101 section 7.9.
+seed : int
+    Seed of the Monte Carlo generator; the results depend on it and on nothing else.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -16,17 +37,15 @@ from pathlib import Path
 
 from checkvalve import __version__
 from checkvalve.estimation.cd import fit_discharge_coefficient, load_bench_data
-from checkvalve.io.output import file_sha256, json_safe, write_files
+from checkvalve.io.output import file_sha256, write_files
 from checkvalve.io.tables import parse_column_mapping
 from checkvalve.parameters import load_parameters, overlay_toml
+from checkvalve.workflow import results as res
 
 __all__ = [
     "CalibrationRun",
     "calibrate_cd",
     "CD_FILES",
-    "OpticsRun",
-    "calibrate_refractive",
-    "calibrate_lts_geometry",
     "calibrate_contact",
     "predict_pump",
     "import_rig",
@@ -43,7 +62,8 @@ CD_FILES = ("cd_fit.json", "cd_overlay.toml", "cd_fit.png", "cd_residuals.png")
 
 @dataclass(frozen=True)
 class CalibrationRun:
-    """What a calibration run produced: its result object, the output folder and the files written."""
+    """What a calibration run produced: its result object (for the pump: the :class:`PumpStageResult`
+    written), the output folder and the files written."""
 
     result: object
     out_dir: Path
@@ -52,20 +72,42 @@ class CalibrationRun:
 
 def import_rig(recording: str | Path, map_path: str | Path, out_dir: str | Path) -> CalibrationRun:
     """A rig recording through its channel map into ``out_dir``: the trace file (:data:`IMPORTED_TRACE`)
-    and ``import.json`` (what became of each channel), both replaced (the import stage of a recipe)."""
+    and ``import.json`` (what became of each channel), both replaced (the import stage of a recipe).
+
+    Parameters
+    ----------
+    recording : str or Path
+        The rig recording.
+    map_path : str or Path
+        The channel map (TOML): which recorded channel is which quantity, in which unit.
+    out_dir : str or Path
+        The output folder (see the module docstring).
+
+    Returns
+    -------
+    CalibrationRun
+        The import summary as ``result``, and the trace file and ``import.json`` as ``files``.
+
+    Raises
+    ------
+    DatasetError
+        If the recording or the map cannot be read or do not match.
+    """
     from checkvalve.io.rig import import_recording
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = import_recording(recording, map_path, out / IMPORTED_TRACE, overwrite=True)
-    payload = summary.to_dict()
-    payload["provenance"] = {
-        "checkvalve": __version__,
-        "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "recording": {"path": str(recording), "sha256": file_sha256(recording)},
-        "map": {"path": str(map_path), "sha256": file_sha256(map_path)},
-    }
-    files = write_files({out / "import.json": lambda p: p.write_text(json.dumps(json_safe(payload), indent=2))}, True)
+    payload = res.ImportStageResult(
+        summary,
+        res.ImportProvenance(
+            __version__,
+            _stamp(),
+            res.FileRef(str(recording), file_sha256(recording)),
+            res.FileRef(str(map_path), file_sha256(map_path)),
+        ),
+    )
+    files = write_files({out / "import.json": lambda p: p.write_text(payload.to_json())}, True)
     return CalibrationRun(result=summary, out_dir=out, files=(out / IMPORTED_TRACE, *files))
 
 
@@ -89,8 +131,45 @@ def calibrate_cd(
     ``out_dir`` defaults to ``reports/cd/<file stem>/``. Written (all or none): ``cd_fit.json``,
     ``cd_overlay.toml`` (only for a converged fit; loadable by ``calibrate simulate --params``),
     ``cd_fit.png`` and ``cd_residuals.png``. Existing files are kept unless ``force``.
+
+    Parameters
+    ----------
+    csv_path : str or Path
+        The flow-bench table.
+    out_dir, overlays, sets, force
+        The shared stage parameters (see the module docstring).
+    columns : str or None, optional
+        The ``--columns`` mapping, ``"flow_rate=Q,pressure_drop=dP"`` (schema name = the file's column).
+    loss : str, optional
+        ``"linear"`` (least squares), or the robust ``"soft_l1"`` or ``"huber"``.
+    starts : int, optional
+        Starting points of the multi-start fit.
+    drop_invalid : bool, optional
+        Drop rows with non-finite or non-positive values instead of failing.
+    absolute_sigma : bool, optional
+        Take the effective-variance sigmas [-] as absolute (covariance not scaled by the reduced
+        chi-square).
+    sheet : str or None, optional
+        The sheet of a workbook (.xlsx, .ods); default the first.
+    drop_duplicates : bool, optional
+        Fit a repeated row once.
+
+    Returns
+    -------
+    CalibrationRun
+        The fit result and the files written (``cd_overlay.toml`` only for a converged fit).
+
+    Raises
+    ------
+    ParameterError
+        If an overlay, a ``--set`` entry, the column mapping or the loss is not valid.
+    DatasetError
+        If the table is missing, malformed or has an invalid row (and ``drop_invalid`` is false).
+    OutputExistsError
+        If a result file exists and ``force`` is false.
     """
-    from checkvalve.report.cd import plot_cd_fit, plot_cd_residuals
+    from checkvalve.report.cd import cd_fit_figure, cd_residuals_figure
+    from checkvalve.report.figures import save_figure
 
     csv_path = Path(csv_path)
     out = Path(out_dir) if out_dir is not None else Path("reports") / "cd" / csv_path.stem
@@ -99,13 +178,12 @@ def calibrate_cd(
         csv_path, parse_column_mapping(columns), drop_invalid, sheet=sheet, drop_duplicates=drop_duplicates
     )
     result = fit_discharge_coefficient(data, pset, loss=loss, starts=starts, absolute_sigma=absolute_sigma)
-    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    payload = result.to_dict()
-    payload["provenance"] = {"checkvalve": __version__, "created": stamp, "loss": loss, "starts": starts}
+    stamp = _stamp()
+    payload = res.CdStageResult(result.to_record(), res.CdProvenance(__version__, stamp, loss, starts))
     writers = {
-        out / "cd_fit.json": lambda p: p.write_text(json.dumps(payload, indent=2, allow_nan=True)),
-        out / "cd_fit.png": lambda p: plot_cd_fit(result, p),
-        out / "cd_residuals.png": lambda p: plot_cd_residuals(result, p),
+        out / "cd_fit.json": lambda p: p.write_text(payload.to_json()),
+        out / "cd_fit.png": lambda p: save_figure(cd_fit_figure(result), p),
+        out / "cd_residuals.png": lambda p: save_figure(cd_residuals_figure(result), p),
     }
     if result.fit.success:
         text = overlay_toml(
@@ -119,188 +197,8 @@ def calibrate_cd(
     return CalibrationRun(result=result, out_dir=out, files=tuple(files))
 
 
-@dataclass(frozen=True)
-class OpticsRun:
-    """What an optics calibration produced: its results, the output folder, the files, the JSON payload."""
-
-    results: list
-    out_dir: Path
-    files: tuple[Path, ...]
-    payload: dict
-
-    def summary(self) -> str:
-        """The indices (``calibrate refractive``) or scale factors (``calibrate lts``) as a table, with the
-        paper's values beside them."""
-        prov = self.payload["provenance"]
-        out: list[str] = []
-        if "materials" in self.payload:
-            out.append(
-                f"Refractive indices from {prov['input']} (Eq. 30); "
-                "uncertainties: Eq. 31 bound, GUM and Monte Carlo std"
-            )
-            out.append(
-                f"  {'material':16s}{'n':>9s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'MC 95% interval':>20s}"
-                f"{'GUM ok':>8s}{'err [%]':>9s}   {'Table 3: n':>10s}{'Eq.31 [%]':>11s}{'err [%]':>9s}"
-            )
-            for name, d in self.payload["materials"].items():
-                mc, p = d["monte_carlo"], d["paper"]
-                lo, hi = mc["ci95"]
-                out.append(
-                    f"  {name:16s}{d['n']:9.4f}{d['u_eq31_percent']:11.4f}{d['u_gum_percent']:9.4f}"
-                    f"{mc['std_percent']:8.4f}   [{lo:.4f}, {hi:.4f}]{'yes' if mc['gum_validated'] else 'no':>8s}"
-                    f"{_g4(d['error_percent']):>9s}"
-                    f"   {_g4(p.get('paper_n')):>10s}{_g4(p.get('paper_u_eq31_percent')):>11s}"
-                    f"{_g4(p.get('paper_error_percent')):>9s}"
-                )
-            out.append(
-                "  largest share of the GUM variance: "
-                + "; ".join(f"{r.sample.name} {r.gum.dominant()}" for r in self.results)
-            )
-            out.append(
-                "  GUM ok: the GUM interval agrees with the Monte Carlo one within the JCGM 101 8 tolerance (2 digits)"
-            )
-        else:
-            source = f"indices from {prov['indices']}" if prov.get("indices") else "indices from the geometry file"
-            out.append(f"LTS actual scale factors from {prov['input']} (Eqs. 32-41; {source})")
-            out.append(
-                f"  {'manifold':10s}{'C_act [mm/V]':>13s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'GUM ok':>8s}"
-                f"{'linearity [um]':>16s}{'oil gap [mm]':>14s}   {'paper [mm/V]':>12s}{'Eq.31 [%]':>11s}"
-            )
-            for name, d in self.payload["manifolds"].items():
-                mc, p = d["monte_carlo"], d["paper"]
-                out.append(
-                    f"  {name:10s}{d['scale_factor_mm_per_v']:13.4f}{d['u_eq31_percent']:11.4f}"
-                    f"{d['u_gum_percent']:9.4f}{mc['std_percent']:8.4f}{'yes' if mc['gum_validated'] else 'no':>8s}"
-                    f"{d['linearity_um']:16.4f}"
-                    f"{d['oil_gap_mm']:14.3f}   {_g4(p.get('paper_scale_factor')):>12s}"
-                    f"{_g4(p.get('paper_u_eq31_percent')):>11s}"
-                )
-            out.append(
-                "  largest share of the GUM variance: "
-                + "; ".join(f"{r.manifold.name} {r.gum.dominant()}" for r in self.results)
-            )
-        return "\n".join(out)
-
-
-def _g4(x) -> str:
-    return "-" if x is None else f"{x:.4g}"
-
-
-def _provenance(path: Path, trials, seed) -> dict:
-    return {
-        "checkvalve": __version__,
-        "created": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "input": str(path),
-        "sha256": file_sha256(path),
-        "monte_carlo_trials": trials if trials is not None else "adaptive (JCGM 101 7.9)",
-        "seed": seed,
-    }
-
-
-def calibrate_refractive(
-    toml_path: str | Path,
-    out_dir: str | Path | None = None,
-    trials: int | None = None,
-    seed: int = 0,
-    force: bool = False,
-) -> OpticsRun:
-    """Refractive indices (Eq. 30) with Eq. 31, GUM and Monte Carlo uncertainties; writes ``refractive.json``
-    and ``refractive_budget.png`` into ``out_dir`` (default ``reports/refractive/<file stem>/``)."""
-    from checkvalve.estimation.optics import calibrate_refractive_indices, load_refractive_experiment
-    from checkvalve.report.optics import plot_budgets
-
-    path = Path(toml_path)
-    out = Path(out_dir) if out_dir is not None else Path("reports") / "refractive" / path.stem
-    results = calibrate_refractive_indices(load_refractive_experiment(path), trials, seed)
-    payload = {
-        "materials": {r.sample.name: r.to_dict() for r in results},
-        "provenance": _provenance(path, trials, seed),
-    }
-    budgets = {r.sample.name: [r.eq31, r.gum, r.monte_carlo] for r in results}
-    files = write_files(
-        {
-            out / "refractive.json": lambda p: p.write_text(json.dumps(payload, indent=2)),
-            out / "refractive_budget.png": lambda p: plot_budgets(budgets, p, "Refractive index: uncertainty budget"),
-        },
-        overwrite=force,
-    )
-    return OpticsRun(results, out, tuple(files), payload)
-
-
-def calibrate_lts_geometry(
-    toml_path: str | Path,
-    out_dir: str | Path | None = None,
-    indices: str | Path | None = None,
-    trials: int | None = None,
-    seed: int = 0,
-    convert: str | Path | None = None,
-    force: bool = False,
-) -> OpticsRun:
-    """LTS actual scale factors (Eqs. 32-41) with their uncertainties; writes ``lts.json``,
-    ``lts_calibration.png`` and ``lts_budget.png`` into ``out_dir`` (default ``reports/lts/<file stem>/``).
-
-    ``indices``: a ``refractive.json`` whose oil and acrylic indices replace the file's. ``convert``: a
-    trace file whose ``*_lts_voltage`` channels become ``*_position`` (exact relation) and
-    ``*_position_sigma`` channels, written as ``<trace stem>_positions.h5`` in ``out_dir``.
-    """
-    from checkvalve.estimation.optics import calibrate_lts, load_lts_geometry
-    from checkvalve.report.optics import plot_budgets, plot_lts_calibration
-
-    path = Path(toml_path)
-    out = Path(out_dir) if out_dir is not None else Path("reports") / "lts" / path.stem
-    manifolds, x_act = load_lts_geometry(path, indices)
-    converted = _converted_traces(convert, manifolds) if convert is not None else None
-    results = calibrate_lts(manifolds, x_act, trials, seed)
-    payload = {
-        "manifolds": {r.manifold.name: r.to_dict() for r in results},
-        "provenance": _provenance(path, trials, seed),
-    }
-    if indices is not None:
-        payload["provenance"]["indices"] = str(indices)
-    budgets = {r.manifold.name: [r.eq31, r.gum, r.monte_carlo] for r in results}
-    writers = {
-        out / "lts.json": lambda p: p.write_text(json.dumps(payload, indent=2)),
-        out / "lts_calibration.png": lambda p: plot_lts_calibration(results, p),
-        out / "lts_budget.png": lambda p: plot_budgets(budgets, p, "LTS actual scale factor: uncertainty budget"),
-    }
-    if converted is not None:
-        from checkvalve.io.traces import write_traces
-
-        target = out / f"{Path(convert).stem}_positions.h5"
-        writers[target] = lambda p: write_traces(p, converted, overwrite=True)
-    files = write_files(writers, overwrite=force)
-    return OpticsRun(results, out, tuple(files), payload)
-
-
-def _converted_traces(trace_path, manifolds):
-    """The trace file with positions (and their uncertainty) from its LTS voltage channels."""
-    from dataclasses import replace
-
-    from checkvalve.errors import DatasetError
-    from checkvalve.estimation.optics import positions_from_voltages
-    from checkvalve.io.traces import read_traces
-
-    traces = read_traces(trace_path)
-    by_name = {m.name: m for m in manifolds}
-    channels = dict(traces.channels)
-    done = []
-    for valve in ("inlet", "delivery"):
-        voltage = f"{valve}_lts_voltage"
-        if voltage not in channels:
-            continue
-        if valve not in by_name:
-            raise DatasetError(f"{trace_path}: has {voltage!r} but the geometry has no [manifolds.{valve}]")
-        x, u = positions_from_voltages(channels[voltage], by_name[valve])
-        channels[f"{valve}_position"] = x
-        channels[f"{valve}_position_sigma"] = u
-        done.append(valve)
-    if not done:
-        raise DatasetError(
-            f"{trace_path}: no voltage channel to convert (expected 'inlet_lts_voltage' or 'delivery_lts_voltage')"
-        )
-    attrs = dict(traces.attributes)
-    attrs["positions_from_lts"] = ", ".join(done) + " (exact relation, Eqs. 37-40 inverted)"
-    return replace(traces, channels=channels, attributes=attrs)
+def _stamp() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
 
 
 def calibrate_contact(
@@ -323,6 +221,45 @@ def calibrate_contact(
     fit only: ``contact_fit.json``, ``contact_overlay.toml`` (the parameters the data determine at
     least on one side; loadable by ``calibrate simulate --params``), ``contact_positions.png``,
     ``contact_residuals.png`` and, with profiles, ``contact_profiles.png``.
+
+    Parameters
+    ----------
+    trace_paths : sequence of str or Path
+        The trace files (HDF5) with the valve's position [m] and the pressures [Pa].
+    valve : str
+        ``"inlet"`` or ``"delivery"``.
+    free : sequence of str or None, optional
+        The parameters to fit; default
+        :data:`checkvalve.estimation.contact.DEFAULT_FREE`.
+    overlays, sets, out_dir, force
+        The shared stage parameters (see the module docstring; ``out_dir`` may be ``None``).
+    lts : str or Path or None, optional
+        An ``lts.json`` whose calibrated scale factor turns the traces' LTS voltages into positions, and
+        whose uncertainty is propagated into the parameters' standard errors.
+    scale_factor : float or None, optional
+        A given LTS scale factor [m/V] instead (no uncertainty).
+    settings : ContactSettings or None, optional
+        The fit's options (phases, averaging, bounds, iterations, ...); default ``ContactSettings()``.
+    profiles : bool, optional
+        Compute profile-likelihood intervals (they decide identifiability).
+    progress : callable or None, optional
+        Called with one-line progress messages.
+
+    Returns
+    -------
+    CalibrationRun
+        The fit result and the files written.
+
+    Raises
+    ------
+    ParameterError
+        If the valve, a free parameter, an overlay or a ``--set`` entry is not valid.
+    DatasetError
+        If a trace file or ``lts`` is missing or malformed, or lacks a channel the fit needs.
+    EstimationError
+        If the fit cannot be set up or IPOPT does not solve it.
+    OutputExistsError
+        If a result file exists and ``force`` is false.
     """
     from checkvalve.estimation.contact import (
         DEFAULT_FREE,
@@ -332,50 +269,46 @@ def calibrate_contact(
         prepare_experiment,
     )
     from checkvalve.io.traces import read_traces
-    from checkvalve.report.contact import plot_contact_positions, plot_contact_residuals, plot_profiles
+    from checkvalve.report.contact import contact_positions_figure, contact_residuals_figure, profiles_figure
+    from checkvalve.report.figures import save_figure
 
     settings = settings or ContactSettings()
     free = tuple(free) if free else DEFAULT_FREE
     pset = load_parameters(overlays=overlays, sets=sets)
-    manifold = None
-    if lts is not None:
-        from checkvalve.errors import DatasetError
-        from checkvalve.estimation.optics import load_lts_manifolds, scale_factor_uncertainty
+    from checkvalve.estimation.lts_positions import lts_manifold, scale_factor_uncertainty
 
-        manifolds = load_lts_manifolds(lts)
-        if valve not in manifolds:
-            raise DatasetError(f"{lts}: no manifold {valve!r} (manifolds: {', '.join(manifolds)})")
-        manifold = manifolds[valve]
+    manifold = lts_manifold(lts, valve)
     experiments = [
         prepare_experiment(read_traces(p), valve, pset, settings, str(p), manifold, scale_factor) for p in trace_paths
     ]
     result = fit_contact(experiments, pset, valve, free, settings, profiles=profiles, progress=progress)
     out = Path(out_dir) if out_dir is not None else Path("reports") / "contact" / valve
-    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    payload = result.to_dict()
+    stamp = _stamp()
+    sensitivity = None
     if manifold is not None and (u_scale := scale_factor_uncertainty(lts, valve)) is not None:
         if progress:
             progress("scale-factor sensitivity: refitting with positions scaled by 1%")
-        payload["scale_factor"] = _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale)
-    payload["provenance"] = {
-        "checkvalve": __version__,
-        "created": stamp,
-        "traces": [str(p) for p in trace_paths],
-        "lts": str(lts) if lts else None,
-        "scale_factor_mm_per_v": scale_factor * 1e3 if scale_factor else None,
-        "settings": {k: v for k, v in vars(settings).items()},
-    }
+        sensitivity = _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale)
+    provenance = res.ContactProvenance(
+        checkvalve=__version__,
+        created=stamp,
+        traces=tuple(str(p) for p in trace_paths),
+        lts=str(lts) if lts else None,
+        scale_factor_mm_per_v=scale_factor * 1e3 if scale_factor else None,
+        settings=dict(vars(settings)),
+    )
+    payload = res.ContactStageResult(result.to_record(), sensitivity, provenance)
     keep = {
-        p.name: p for p in result.parameters if p.identifiability != "not_identifiable" and FREE_PARAMETERS[p.name][1]
+        p.name: p for p in result.parameters if p.identifiability != "not_identifiable" and FREE_PARAMETERS[p.name].key
     }
-    values = {FREE_PARAMETERS[n][1].format(v=valve): p.value for n, p in keep.items()}
+    values = {FREE_PARAMETERS[n].key.format(v=valve): p.value for n, p in keep.items()}
     writers = {
-        out / "contact_fit.json": lambda p: p.write_text(json.dumps(payload, indent=2)),
-        out / "contact_positions.png": lambda p: plot_contact_positions(result, p),
-        out / "contact_residuals.png": lambda p: plot_contact_residuals(result, p),
+        out / "contact_fit.json": lambda p: p.write_text(payload.to_json()),
+        out / "contact_positions.png": lambda p: save_figure(contact_positions_figure(result), p, 100),
+        out / "contact_residuals.png": lambda p: save_figure(contact_residuals_figure(result), p, 100),
     }
     if profiles:
-        writers[out / "contact_profiles.png"] = lambda p: plot_profiles(result, p)
+        writers[out / "contact_profiles.png"] = lambda p: save_figure(profiles_figure(result), p, 100)
     if values:
         skipped = [p.name for p in result.parameters if p.name not in keep]
         text = overlay_toml(
@@ -392,7 +325,7 @@ def calibrate_contact(
 _SCALE_STEP = 0.01  # relative change of the positions for the scale-factor sensitivity
 
 
-def _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale: float) -> dict:
+def _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale: float) -> res.ScaleFactorSensitivity:
     """How the fitted contact parameters move with the LTS scale factor (Eq. 41 scales every position).
 
     The fit is repeated on positions scaled by ``1 + _SCALE_STEP`` (no profiles, started at the optimum);
@@ -412,18 +345,13 @@ def _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale
     sens, total = {}, {}
     for p in result.parameters:
         q = moved.estimate(p.name).value
-        if FREE_PARAMETERS[p.name][0] == "log":
+        if FREE_PARAMETERS[p.name].scale == "log":
             sens[p.name] = math.log(q / p.value) / dlns
             total[p.name] = math.hypot(p.stderr, p.value * sens[p.name] * u_scale)
         else:
             sens[p.name] = (q - p.value) / dlns
             total[p.name] = math.hypot(p.stderr, sens[p.name] * u_scale)
-    return {
-        "u_relative": u_scale,
-        "sensitivity": sens,
-        "sensitivity_note": "d ln p / d ln s (offset, delay: d p / d ln s in SI)",
-        "stderr_with_scale": total,
-    }
+    return res.ScaleFactorSensitivity(u_scale, sens, "d ln p / d ln s (offset, delay: d p / d ln s in SI)", total)
 
 
 def predict_pump(
@@ -443,13 +371,43 @@ def predict_pump(
     make the calibrated set (:func:`checkvalve.workflow.calibrated.calibrated_model`); ``conditions`` are
     condition names. Monte Carlo (``samples`` draws, ``seed``) and GUM run on local processes or the Dask
     ``scheduler``. Writes ``pump.json`` and the pump figures into ``out_dir`` (replacing them).
+
+    Parameters
+    ----------
+    calibrations : sequence of StageResult
+        The successful ``cd`` and ``contact`` stages.
+    conditions : sequence of str
+        Names of packaged operating conditions.
+    out_dir, overlays, seed
+        The shared stage parameters (see the module docstring; ``out_dir`` is required).
+    samples : int, optional
+        Monte Carlo draws per condition (at least 2).
+    scheduler : str or None, optional
+        A Dask scheduler's address; ``None`` for local processes.
+    workers : int or None, optional
+        Local processes; default one per core.
+    say : callable or None, optional
+        Called with one-line progress messages.
+
+    Returns
+    -------
+    CalibrationRun
+        The :class:`PumpStageResult` written to ``pump.json``, and the files.
+
+    Raises
+    ------
+    ParameterError
+        If a condition or an overlay is not valid, or the scheduler cannot be reached.
+    SolverError
+        If the nominal cyclic steady state of a condition does not converge.
     """
     import time
 
     import numpy as np
 
     from checkvalve.parameters import load_condition
-    from checkvalve.report.pump import plot_budgets, plot_prediction_histograms, plot_pressures, plot_valve_flows
+    from checkvalve.report.figures import save_figure
+    from checkvalve.report.pump import plot_budgets, plot_prediction_histograms, revolution_figure
     from checkvalve.workflow.calibrated import calibrated_model
     from checkvalve.workflow.executors import open_executor
     from checkvalve.workflow.prediction import propagate_to_predictions
@@ -473,28 +431,24 @@ def predict_pump(
         + (scheduler or f"{workers or 'all'} local process(es)")
     )
     with open_executor(scheduler, workers) as executor:
-        result = propagate_to_predictions(pset, groups, conditions, samples, seed, executor, progress)
-    nominal = result.pop("nominal")
-    result["groups"] = [
-        {
-            "name": g.name,
-            "label": g.label,
-            "coordinates": list(g.coordinates),
-            "std": np.sqrt(np.diag(g.covariance)).tolist(),
-            "keys": list(g.keys),
-        }
-        for g in groups
-    ]
-    result["held_fixed"] = held
-    result["stiction_film_h_m"] = pset.disc.film_thickness
-    result["nominal"] = {name: res.to_dict() for name, res in nominal.items()}
-    result["calibrated_values"] = {k: v for k, v in pset.flat().items() if any(k in g.keys for g in groups)}
-    result["wall_time_s"] = time.perf_counter() - t0
+        predictions, nominal = propagate_to_predictions(pset, groups, conditions, samples, seed, executor, progress)
+    result = res.PumpStageResult(
+        predictions=predictions,
+        groups=tuple(
+            res.PumpGroup(g.name, g.label, g.coordinates, tuple(np.sqrt(np.diag(g.covariance)).tolist()), g.keys)
+            for g in groups
+        ),
+        held_fixed=tuple(held),
+        stiction_film_h_m=pset.disc.film_thickness,
+        nominal={name: res.NominalRun.from_dict(r.to_dict()) for name, r in nominal.items()},
+        calibrated_values={k: v for k, v in pset.flat().items() if any(k in g.keys for g in groups)},
+        wall_time_s=time.perf_counter() - t0,
+    )
     writers = {
-        out / "pump.json": lambda p: p.write_text(json.dumps(json_safe(result), indent=1)),
-        out / "pump_pressures.png": lambda p: plot_pressures(nominal, p),
-        out / "pump_valve_flows.png": lambda p: plot_valve_flows(nominal, p),
-        out / "pump_histograms.png": lambda p: plot_prediction_histograms(result, p),
-        out / "pump_budgets.png": lambda p: plot_budgets(result, p),
+        out / "pump.json": lambda p: p.write_text(result.to_json()),
+        out / "pump_pressures.png": lambda p: save_figure(revolution_figure(nominal, ("pressures",)), p),
+        out / "pump_valve_flows.png": lambda p: save_figure(revolution_figure(nominal, ("flows",)), p),
+        out / "pump_histograms.png": lambda p: plot_prediction_histograms(predictions, p),
+        out / "pump_budgets.png": lambda p: plot_budgets(predictions, p),
     }
     return CalibrationRun(result=result, out_dir=out, files=tuple(write_files(writers, overwrite=True)))

@@ -13,6 +13,7 @@ from checkvalve.estimation.cd import (
     _wu_jacobian,
     _wu_log,
     _wu_log_jacobian,
+    eq28_coefficients,
     fit_discharge_coefficient,
     load_bench_data,
     opening_groups,
@@ -23,7 +24,7 @@ from checkvalve.physics.valve import curtain_area
 
 from ...conftest import REPO
 
-EQ28 = np.array([0.7864, -0.8738, 0.1058, 0.9505])
+EQ28 = np.array([0.7864, -0.8738, 0.1058, 0.9505])  # the paper's Eq. 28
 SHIPPED = REPO / "datasets" / "cd_runs.csv"
 
 
@@ -51,6 +52,10 @@ def with_flow_noise(clean: BenchData, relative: float, seed: int) -> BenchData:
     return BenchData(clean.opening, Q, clean.pressure_drop, clean.flow_sigma, clean.dp_sigma)
 
 
+def test_eq28_coefficients_are_the_papers():
+    assert eq28_coefficients() == tuple(EQ28)
+
+
 def test_noise_free_data_recover_the_coefficients(pset):
     fit = fit_discharge_coefficient(bench(pset), pset)
     assert fit.fit.success
@@ -67,7 +72,7 @@ def test_the_shipped_dataset_recovers_eq28_within_its_intervals(pset):
     assert deviation.max() < 0.01
     assert fit.coefficients[2] < fit.coefficients[3]  # reported with B < C, as Eq. 28
     assert 2.5 < lo < 3.5 and 65 < hi < 75
-    assert fit.opening_test["p_value"] > 0.05  # generated without opening dependence
+    assert fit.opening_test.p_value > 0.05  # generated without opening dependence
 
 
 def test_other_units_give_the_same_fit(tmp_path, pset):
@@ -89,7 +94,7 @@ def test_an_opening_dependence_is_detected(pset):
     noisy = with_flow_noise(
         bench(pset, scale=lambda x: 1 + 60.0 * (x - 0.7e-3)), 0.002, seed=4
     )  # Cd 3 % lower at 0.25 mm, 3 % higher at 1.2 mm
-    assert fit_discharge_coefficient(noisy, pset).opening_test["p_value"] < 1e-3
+    assert fit_discharge_coefficient(noisy, pset).opening_test.p_value < 1e-3
 
 
 def test_flow_error_propagation_matches_a_perturbation(pset):

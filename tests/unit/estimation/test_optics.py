@@ -2,12 +2,12 @@ import numpy as np
 import pytest
 
 from checkvalve.errors import DatasetError
+from checkvalve.estimation.lts_positions import positions_from_voltages
 from checkvalve.estimation.optics import (
     calibrate_lts,
     load_lts_geometry,
     load_refractive_experiment,
     lts_voltages,
-    positions_from_voltages,
 )
 
 from ...conftest import REPO

@@ -7,7 +7,7 @@ import pytest
 from checkvalve.physics import orifice
 from checkvalve.physics.valve import curtain_area
 
-EQ28 = (0.7864, -0.8738, 0.1058, 0.9505)
+EQ28 = (0.7864, -0.8738, 0.1058, 0.9505)  # the paper's Eq. 28
 
 
 def test_eq28_is_exactly_zero_at_re_zero():

@@ -3,7 +3,6 @@ and that the executor (one thread, local processes, a Dask cluster) does not cha
 
 from __future__ import annotations
 
-import json
 import math
 from concurrent.futures import ThreadPoolExecutor
 
@@ -48,15 +47,15 @@ def test_gum_scales_with_the_input_uncertainty_and_the_budget_adds_up(pset):
     # first order: doubling every standard deviation doubles u(y), as long as the model is locally linear
     cond = [load_condition("baseline")]
     with ThreadPoolExecutor(1) as ex:
-        small = propagate_to_predictions(pset, [contact_group(0.02), scale_group(0.01)], cond, 2, 0, ex)
-        large = propagate_to_predictions(pset, [contact_group(0.04), scale_group(0.02)], cond, 2, 0, ex)
-    ps, pl = (r["conditions"]["baseline"]["predictions"] for r in (small, large))
+        small, _ = propagate_to_predictions(pset, [contact_group(0.02), scale_group(0.01)], cond, 2, 0, ex)
+        large, _ = propagate_to_predictions(pset, [contact_group(0.04), scale_group(0.02)], cond, 2, 0, ex)
+    ps, pl = (r.conditions["baseline"].predictions for r in (small, large))
     assert set(ps) == set(PREDICTIONS)
     for name in ("delivery", "backflow_delivery", "volumetric_efficiency"):
-        assert pl[name]["gum"]["u"] / ps[name]["gum"]["u"] == pytest.approx(2.0, rel=0.05)
-        assert sum(ps[name]["gum"]["budget_share"].values()) == pytest.approx(1.0, abs=1e-12)
-        lo, hi = ps[name]["gum"]["ci95"]
-        assert lo < ps[name]["nominal"] < hi
+        assert pl[name].gum.u / ps[name].gum.u == pytest.approx(2.0, rel=0.05)
+        assert sum(ps[name].gum.budget_share.values()) == pytest.approx(1.0, abs=1e-12)
+        lo, hi = ps[name].gum.ci95
+        assert lo < ps[name].nominal < hi
 
 
 def test_local_processes_and_a_dask_cluster_give_identical_numbers(pset):
@@ -69,13 +68,11 @@ def test_local_processes_and_a_dask_cluster_give_identical_numbers(pset):
         ) as cluster,
         open_executor(cluster.scheduler_address) as ex,
     ):
-        on_dask = propagate_to_predictions(pset, groups, cond, 6, 11, ex)
+        on_dask, _ = propagate_to_predictions(pset, groups, cond, 6, 11, ex)
     with open_executor(workers=2) as ex:
-        local = propagate_to_predictions(pset, groups, cond, 6, 11, ex)
-    for r in (on_dask, local):
-        r.pop("nominal")
-    assert json.dumps(on_dask, sort_keys=True) == json.dumps(local, sort_keys=True)
-    assert on_dask["conditions"]["baseline"]["predictions"]["delivery"]["monte_carlo"]["samples"] == 6
+        local, _ = propagate_to_predictions(pset, groups, cond, 6, 11, ex)
+    assert on_dask.to_json() == local.to_json()
+    assert on_dask.conditions["baseline"].predictions["delivery"].monte_carlo.samples == 6
 
 
 def test_an_unreachable_scheduler_is_an_input_error():

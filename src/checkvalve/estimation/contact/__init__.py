@@ -69,10 +69,17 @@ restarted from that point and the profiles are recomputed (at most twice).
 from checkvalve.estimation.contact.experiment import Experiment, Rejected, Window, prepare_experiment
 from checkvalve.estimation.contact.fit import fit_contact
 from checkvalve.estimation.contact.result import ContactFit, ParameterEstimate
-from checkvalve.estimation.contact.settings import DEFAULT_FREE, FREE_PARAMETERS, PHASES, ContactSettings
+from checkvalve.estimation.contact.settings import (
+    DEFAULT_FREE,
+    FREE_PARAMETERS,
+    PHASES,
+    ContactSettings,
+    FreeParameter,
+)
 from checkvalve.estimation.screening import noise_std
 
 __all__ = [
+    "FreeParameter",
     "FREE_PARAMETERS",
     "DEFAULT_FREE",
     "PHASES",

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from checkvalve.choices import PHASES, VALVES
 from checkvalve.errors import DatasetError, ParameterError
-from checkvalve.estimation.contact.settings import PHASES, ContactSettings
+from checkvalve.estimation.contact.settings import ContactSettings
 from checkvalve.estimation.crank import CrankFit, fit_crank
 from checkvalve.estimation.screening import isolated_spikes, noise_std
 from checkvalve.io.traces import REQUIRED_CHANNELS, VALVE_CHANNELS, Traces
@@ -37,7 +38,17 @@ _SCREENED = (*(n for n in REQUIRED_CHANNELS if n != "time"), *(c for pair in VAL
 class Rejected:
     """Samples of one channel left out of the fit: ``reason`` is ``"invalid"`` (NaN in the file: a dropout,
     a saturated sample, a DAQ gap), ``"beyond travel"`` (a position outside the valve's travel: a sensor
-    at its rail) or ``"outlier"`` (an isolated spike, :func:`checkvalve.estimation.screening.isolated_spikes`)."""
+    at its rail) or ``"outlier"`` (an isolated spike, :func:`checkvalve.estimation.screening.isolated_spikes`).
+
+    Parameters
+    ----------
+    channel : str
+        The trace channel (e.g. ``"delivery_position"``, ``"cylinder_pressure"``).
+    reason : str
+        ``"invalid"``, ``"beyond travel"`` or ``"outlier"``.
+    indices : numpy.ndarray
+        Sample indices in the file, increasing, int.
+    """
 
     channel: str
     reason: str
@@ -58,7 +69,17 @@ class Rejected:
 @dataclass(frozen=True)
 class Window:
     """Samples ``start..stop`` (inclusive) in contact with the ``contact``: ``"seat"``, ``"stop"``, or
-    ``"switched"`` (Eq. 15 with its switches: the whole record, ``phases="all"``)."""
+    ``"switched"`` (Eq. 15 with its switches: the whole record, ``phases="all"``).
+
+    Parameters
+    ----------
+    start : int
+        First sample of the window (an index into the :class:`Experiment`'s arrays).
+    stop : int
+        Last sample, inclusive.
+    contact : str
+        ``"seat"``, ``"stop"`` or ``"switched"``.
+    """
 
     start: int
     stop: int
@@ -66,12 +87,44 @@ class Window:
 
     @property
     def intervals(self) -> int:
+        """Sample intervals in the window, ``stop - start`` (the window has one sample more)."""
         return self.stop - self.start
 
 
 @dataclass(frozen=True)
 class Experiment:
-    """One trace file, prepared for the fit: the samples, the windows, the noise levels."""
+    """One trace file, prepared for the fit: the samples, the windows, the noise levels.
+
+    Parameters
+    ----------
+    source : str
+        The file, for messages and the result.
+    time : numpy.ndarray
+        Sample times used [s], shape ``(n,)`` (the chosen revolutions, or the first one when averaged).
+    position : numpy.ndarray
+        Measured disc position [m], shape ``(n,)``; NaN where a sample was rejected.
+    dP : numpy.ndarray
+        Pressure difference in the valve's opening direction [Pa], shape ``(n,)``: tank minus cylinder
+        for the inlet valve, cylinder minus load for the delivery valve.
+    dP_rate : numpy.ndarray
+        Its time derivative [Pa/s], shape ``(n,)`` (for the ``delay`` parameter).
+    angle_deg : numpy.ndarray
+        Crank angle from top dead centre [deg], in ``[0, 360)``, shape ``(n,)``.
+    windows : tuple of Window
+        The windows fitted, in sample order.
+    sigma_x : float
+        Standard uncertainty of ``position`` [m].
+    sigma_dP : float
+        Standard uncertainty of ``dP`` [Pa].
+    crank : checkvalve.estimation.crank.CrankFit
+        The crank fit of the piston position.
+    revolutions : int
+        Complete revolutions used.
+    averaged : bool
+        Whether they were averaged at equal crank angle.
+    rejected : tuple of Rejected, optional
+        Samples left out of the fit, per channel and reason.
+    """
 
     source: str
     time: np.ndarray
@@ -89,6 +142,7 @@ class Experiment:
 
     @property
     def n_fitted(self) -> int:
+        """Samples fitted: the samples of every window."""
         return sum(w.intervals + 1 for w in self.windows)
 
 
@@ -100,7 +154,7 @@ def _positions(traces: Traces, valve: str, where: str, lts, scale_factor) -> tup
     if voltage not in ch:
         raise DatasetError(f"{where}: missing channel '{valve}_position' (or '{voltage}')")
     if lts is not None:
-        from checkvalve.estimation.optics import positions_from_voltages
+        from checkvalve.estimation.lts_positions import positions_from_voltages
 
         return positions_from_voltages(ch[voltage], lts)[0], voltage
     if scale_factor is not None:
@@ -172,9 +226,52 @@ def prepare_experiment(
     lts=None,
     scale_factor: float | None = None,
 ) -> Experiment:
-    """Positions, pressure difference, crank angle, revolutions, noise levels and windows of one file."""
-    if valve not in ("inlet", "delivery"):
-        raise ParameterError(f"valve must be 'inlet' or 'delivery', not {valve!r}")
+    """Positions, pressure difference, crank angle, revolutions, noise levels and windows of one file.
+
+    The valve's position comes from ``<valve>_position``, else from ``<valve>_lts_voltage`` through
+    ``lts`` (exact) or ``scale_factor`` (linear, Eq. (41)). Invalid samples, positions beyond the
+    travel and isolated spikes are screened (see :class:`ContactSettings`); the crank is fitted to the
+    piston position; the revolutions are chosen (and averaged if asked); the noise levels are estimated
+    unless given; the windows of firm contact are found (Eqs. (13)-(14) for the push on the disc).
+
+    Parameters
+    ----------
+    traces : checkvalve.io.traces.Traces
+        The trace file, in SI.
+    valve : str
+        ``"inlet"`` or ``"delivery"``.
+    pset : checkvalve.parameters.ParameterSet
+        The parameter set: crank radius and rod length, disc diameter, spring, the valve's travel.
+    settings : ContactSettings
+        Which samples are fitted, noise levels, screening.
+    where : str
+        The file, for messages and :attr:`Experiment.source`.
+    lts : checkvalve.estimation.optics.LtsManifold or None, optional
+        An LTS calibration (from a ``calibrate lts`` result) turning voltages into positions by the exact
+        relation (Eqs. (37)-(40) inverted); None: not used.
+    scale_factor : float or None, optional
+        Linear LTS scale factor [m/V], used when the file has only the voltage and ``lts`` is None.
+
+    Returns
+    -------
+    Experiment
+        The samples used, the windows, the noise levels, the crank fit and the rejected samples.
+
+    Raises
+    ------
+    checkvalve.errors.ParameterError
+        If ``valve`` or ``settings.phases`` is unknown, or a requested revolution does not exist.
+    checkvalve.errors.DatasetError
+        If the valve has neither position nor voltage, a voltage has no conversion, a sample is invalid
+        or beyond the travel without ``mask_invalid`` (or any is rejected with ``phases="all"``), the
+        crank cannot be fitted, the valve never opens, or no window of firm contact is found.
+
+    References
+    ----------
+    Eqs. (13)-(15), (37)-(40) and (41) of the seed paper.
+    """
+    if valve not in VALVES:
+        raise ParameterError(f"valve must be {' or '.join(map(repr, VALVES))}, not {valve!r}")
     if settings.phases not in PHASES:
         raise ParameterError(f"phases must be one of {', '.join(PHASES)}, not {settings.phases!r}")
     ch = traces.channels
@@ -257,7 +354,29 @@ def _split(w: Window, cuts: np.ndarray) -> list[Window]:
 
 
 def load_shape(e: Experiment, win: Window, pset: ParameterSet, valve: str) -> np.ndarray:
-    """The measured push into the contact over a window, scaled to 1 at its largest (for the seating term)."""
+    """The measured push into the contact over a window, scaled to 1 at its largest (for the seating term).
+
+    Parameters
+    ----------
+    e : Experiment
+        The prepared file.
+    win : Window
+        One of its windows.
+    pset : checkvalve.parameters.ParameterSet
+        The parameter set (disc diameter, spring stiffness and preload).
+    valve : str
+        ``"inlet"`` or ``"delivery"`` (not used: the disc parameters are shared).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``|dP A_valve + F_spring(x)|`` over the window's ``win.intervals + 1`` samples divided by its
+        largest value, in ``[0, 1]``.
+
+    References
+    ----------
+    Eqs. (13)-(14) of the seed paper: the pressure and spring forces on the disc.
+    """
     d = pset.disc
     sl = slice(win.start, win.stop + 1)
     push = np.abs(e.dP[sl] * circle_area(d.d_valve) + spring_force(e.position[sl], d.k_spring, d.x_preload))

@@ -48,6 +48,49 @@ def fit_contact(
     ``start`` gives starting values by name (SI); the default is the parameter set (0 for offset and
     delay). Raises :class:`ParameterError` for an unknown free parameter and :class:`EstimationError`
     when IPOPT fails at the optimum (its status is in the message).
+
+    Parameters
+    ----------
+    experiments : sequence of Experiment
+        The prepared files (:func:`~checkvalve.estimation.contact.experiment.prepare_experiment`), fitted
+        jointly.
+    pset : checkvalve.parameters.ParameterSet
+        The parameter set: the fixed parameters, and the starts and prior centres of the free ones.
+    valve : str
+        ``"inlet"`` or ``"delivery"``.
+    free : sequence of str, optional
+        Free parameters, keys of :data:`~checkvalve.estimation.contact.settings.FREE_PARAMETERS`
+        (repeats ignored; default ``k_seat, c_seat, k_stop, c_stop``).
+    settings : ContactSettings or None, optional
+        The fit's settings (default ``ContactSettings()``).
+    start : dict of str to float or None, optional
+        Starting values by name [SI], clipped to the search bounds.
+    profiles : bool, optional
+        Compute the profile likelihoods (intervals and identifiability verdicts); False: Gauss-Newton
+        standard errors only, verdict ``not_profiled``.
+    progress : callable or None, optional
+        ``progress(message)`` for each profile point and restart.
+
+    Returns
+    -------
+    checkvalve.estimation.contact.result.ContactFit
+        Per free parameter its estimate [SI], standard error, profile interval and verdict; the
+        correlation matrix and the pairs beyond 0.95; the RMS residual [m], the reduced chi-square,
+        IPOPT's status and iterations, the samples and windows fitted, the wall time, the model's
+        positions per file (NaN outside the windows) and the settings.
+
+    Raises
+    ------
+    checkvalve.errors.ParameterError
+        If a free parameter is unknown or none is given.
+    checkvalve.errors.EstimationError
+        If IPOPT does not solve the fit (at the start or after a restart), or a window cannot be
+        simulated from the starting values.
+
+    References
+    ----------
+    D. J. Venzon, S. H. Moolgavkar, Appl. Statist. 37 (1988) 87-94 (profile-likelihood intervals, the
+    threshold the chi-square quantile with one degree of freedom at ``settings.level``).
     """
     settings = settings or ContactSettings()
     free = list(dict.fromkeys(free))
@@ -62,7 +105,7 @@ def fit_contact(
     theta0 = np.array(
         [
             theta_of(
-                n, (start or {}).get(n, flat[FREE_PARAMETERS[n][1].format(v=valve)] if FREE_PARAMETERS[n][1] else 0.0)
+                n, (start or {}).get(n, flat[FREE_PARAMETERS[n].key.format(v=valve)] if FREE_PARAMETERS[n].key else 0.0)
             )
             for n in free
         ]

@@ -7,20 +7,30 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from checkvalve.display import DisplayTable, HtmlDisplay, figure_method
 from checkvalve.estimation.contact.experiment import Experiment
 from checkvalve.estimation.contact.settings import FREE_PARAMETERS, LINEAR_UNIT, ContactSettings, value_of
 from checkvalve.estimation.profile import crossing
+from checkvalve.schemas import Record, Recorded, entry
 
-__all__ = ["ParameterEstimate", "ContactFit", "estimate_from_profile"]
+__all__ = [
+    "ParameterEstimate",
+    "ContactFit",
+    "ContactFitRecord",
+    "ExperimentRecord",
+    "WindowRecord",
+    "RejectedRecord",
+    "estimate_from_profile",
+]
 
 
 @dataclass(frozen=True)
-class ParameterEstimate:
-    """One free parameter: value, standard error (Gauss-Newton), profile interval and verdict."""
+class ParameterEstimate(Record):
+    """One free parameter: value, standard error (Gauss-Newton), profile interval and verdict [SI, ``unit``]."""
 
-    name: str
-    unit: str
+    name: str = entry(name=True)
     value: float
+    unit: str
     stderr: float
     ci95_profile: tuple[float | None, float | None]
     identifiability: str
@@ -30,8 +40,84 @@ class ParameterEstimate:
 
 
 @dataclass(frozen=True)
-class ContactFit:
-    """The result of :func:`fit_contact`."""
+class WindowRecord(Record):
+    """Samples ``start..stop`` (inclusive) of a trace in contact with the ``contact`` (seat, stop, switched)."""
+
+    start: int
+    stop: int
+    contact: str
+
+
+@dataclass(frozen=True)
+class RejectedRecord(Record):
+    """``count`` samples of a channel left out of the fit for ``reason``, as inclusive ``[start, stop]`` runs."""
+
+    channel: str
+    reason: str
+    count: int
+    runs: tuple[tuple[int, int], ...]
+
+
+@dataclass(frozen=True)
+class ExperimentRecord(Record):
+    """One trace file of a contact fit as ``contact_fit.json`` keeps it: speed, noise, windows, left-out samples."""
+
+    source: str
+    speed_rpm: float
+    crank_fit_residual_um: float
+    revolutions: int
+    phase_averaged: bool
+    position_sigma_um: float
+    pressure_sigma_kpa: float
+    windows: tuple[WindowRecord, ...]
+    rejected_samples: tuple[RejectedRecord, ...]
+
+
+@dataclass(frozen=True)
+class ContactFitRecord(Record):
+    """A contact fit as ``contact_fit.json`` keeps it (the loaded form of :class:`ContactFit`)."""
+
+    valve: str
+    parameters: tuple[ParameterEstimate, ...]  # in the file: an object keyed by parameter name
+    correlation: tuple[tuple[float, ...], ...]
+    parameter_order: tuple[str, ...]
+    correlated_pairs: tuple[tuple[str, str, float], ...]
+    rms_residual_um: float
+    chi2_reduced: float
+    success: bool
+    status: str
+    iterations: int
+    n_samples: int
+    n_windows: int
+    wall_time_s: float
+    experiments: tuple[ExperimentRecord, ...]
+
+    def estimate(self, name: str) -> ParameterEstimate:
+        """The estimate of the free parameter ``name`` as the file keeps it.
+
+        Parameters
+        ----------
+        name : str
+            A free parameter's name (a key of ``parameter_order``).
+
+        Returns
+        -------
+        ParameterEstimate
+            Its value, errors, profile and verdict [SI, ``unit``].
+
+        Raises
+        ------
+        StopIteration
+            ``name`` is not a fitted parameter.
+        """
+        return next(p for p in self.parameters if p.name == name)
+
+
+@dataclass(frozen=True)
+class ContactFit(HtmlDisplay, Recorded):
+    """The result of :func:`fit_contact`; ``to_record()`` is what ``contact_fit.json`` keeps of it."""
+
+    record_type = ContactFitRecord
 
     valve: str
     parameters: tuple[ParameterEstimate, ...]
@@ -50,6 +136,23 @@ class ContactFit:
     settings: ContactSettings = field(default_factory=ContactSettings)
 
     def estimate(self, name: str) -> ParameterEstimate:
+        """The estimate of the free parameter ``name`` (as :meth:`ContactFitRecord.estimate`).
+
+        Parameters
+        ----------
+        name : str
+            A free parameter's name, e.g. ``"k_seat"``.
+
+        Returns
+        -------
+        ParameterEstimate
+            The entry of ``parameters`` with that name.
+
+        Raises
+        ------
+        StopIteration
+            No parameter of that name was fitted.
+        """
         return next(p for p in self.parameters if p.name == name)
 
     def summary(self) -> str:
@@ -89,61 +192,95 @@ class ContactFit:
             out.append(f"  strongly correlated: {a} and {b} ({r:+.3f})")
         return "\n".join(out)
 
-    def to_dict(self) -> dict:
-        return {
-            "valve": self.valve,
-            "parameters": {
-                p.name: {
-                    "value": p.value,
-                    "unit": p.unit,
-                    "stderr": p.stderr,
-                    "ci95_profile": list(p.ci95_profile),
-                    "identifiability": p.identifiability,
-                    "bound": p.bound,
-                    "profile": [list(pt) for pt in p.profile],
-                    "note": p.note,
-                }
-                for p in self.parameters
-            },
-            "correlation": self.correlation.tolist(),
-            "parameter_order": [p.name for p in self.parameters],
-            "correlated_pairs": [list(c) for c in self.correlated_pairs],
-            "rms_residual_um": self.rms_residual * 1e6,
-            "chi2_reduced": self.chi2_reduced,
-            "success": self.success,
-            "status": self.status,
-            "iterations": self.iterations,
-            "n_samples": self.n_samples,
-            "n_windows": self.n_windows,
-            "wall_time_s": self.wall_time,
-            "experiments": [
-                {
-                    "source": e.source,
-                    "speed_rpm": e.crank.rpm,
-                    "crank_fit_residual_um": e.crank.residual_rms * 1e6,
-                    "revolutions": e.revolutions,
-                    "phase_averaged": e.averaged,
-                    "position_sigma_um": e.sigma_x * 1e6,
-                    "pressure_sigma_kpa": e.sigma_dP / 1e3,
-                    "windows": [{"start": w.start, "stop": w.stop, "contact": w.contact} for w in e.windows],
-                    "rejected_samples": [
-                        {"channel": r.channel, "reason": r.reason, "count": int(r.indices.size), "runs": r.runs}
+    def to_record(self) -> ContactFitRecord:
+        """The record ``contact_fit.json`` keeps: lengths in um, pressures in kPa, no arrays of samples."""
+        return ContactFitRecord(
+            valve=self.valve,
+            parameters=self.parameters,
+            correlation=tuple(tuple(row) for row in self.correlation.tolist()),
+            parameter_order=tuple(p.name for p in self.parameters),
+            correlated_pairs=self.correlated_pairs,
+            rms_residual_um=self.rms_residual * 1e6,
+            chi2_reduced=self.chi2_reduced,
+            success=self.success,
+            status=self.status,
+            iterations=self.iterations,
+            n_samples=self.n_samples,
+            n_windows=self.n_windows,
+            wall_time_s=self.wall_time,
+            experiments=tuple(
+                ExperimentRecord(
+                    source=e.source,
+                    speed_rpm=e.crank.rpm,
+                    crank_fit_residual_um=e.crank.residual_rms * 1e6,
+                    revolutions=e.revolutions,
+                    phase_averaged=e.averaged,
+                    position_sigma_um=e.sigma_x * 1e6,
+                    pressure_sigma_kpa=e.sigma_dP / 1e3,
+                    windows=tuple(WindowRecord(w.start, w.stop, w.contact) for w in e.windows),
+                    rejected_samples=tuple(
+                        RejectedRecord(r.channel, r.reason, int(r.indices.size), tuple(map(tuple, r.runs)))
                         for r in e.rejected
-                    ],
-                }
+                    ),
+                )
                 for e in self.experiments
-            ],
-        }
+            ),
+        )
+
+    def _display_table(self) -> DisplayTable:
+        """The notebook's table (:class:`checkvalve.display.HtmlDisplay`): each parameter with its verdict."""
+        return DisplayTable(
+            self.summary().splitlines()[0],
+            ("parameter", "value", "std. error", "95 % profile low", "95 % profile high", "verdict", "unit"),
+            tuple((p.name, p.value, p.stderr, *p.ci95_profile, p.identifiability, p.unit) for p in self.parameters),
+            (f"rms residual {self.rms_residual * 1e6:.3g} um, reduced chi-square {self.chi2_reduced:.3g}",),
+        )
+
+    plot = figure_method(
+        "checkvalve.report.contact",
+        {
+            "positions": "contact_positions_figure",
+            "residuals": "contact_residuals_figure",
+            "profiles": "profiles_figure",
+        },
+    )
 
 
 def estimate_from_profile(name, theta_j, var_j, profile, threshold, free=()) -> ParameterEstimate:
-    """The estimate of ``name`` from its NLP coordinate, its Gauss-Newton variance and its profile (verdict)."""
+    """The estimate of ``name`` from its NLP coordinate, its Gauss-Newton variance and its profile (verdict).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`FREE_PARAMETERS`.
+    theta_j : float
+        The optimum in the NLP coordinate: ``log10(value)`` for a log-scale parameter, ``value /
+        LINEAR_UNIT`` [um or us] for a linear one.
+    var_j : float
+        Gauss-Newton variance of ``theta_j`` [theta scale squared]; negative or non-finite gives an
+        infinite standard error.
+    profile : sequence of (float, float, tuple of int)
+        The profile ``(theta_j, delta chi-square, pinned)`` as
+        :func:`checkvalve.estimation.profile.profile_likelihood` returns it; empty if not profiled.
+    threshold : float
+        The delta chi-square [-] whose crossings bound the 95 % profile interval.
+    free : sequence of str
+        Names of the free parameters, in NLP order (to name the ones pinned at a search bound).
+
+    Returns
+    -------
+    ParameterEstimate
+        Value and standard error [SI], the profile interval (an end is None where the profile does not
+        cross, or crosses only through a search bound), the verdict (``identifiable``,
+        ``lower_bound_only``, ``upper_bound_only``, ``not_identifiable`` or ``not_profiled``) and the
+        profile points as ``(value [SI], delta chi-square)``.
+    """
     value = float(value_of(name, theta_j))
-    scale, _, unit, _, _ = FREE_PARAMETERS[name]
+    unit = FREE_PARAMETERS[name].unit
     sd_theta = math.sqrt(var_j) if var_j >= 0 and math.isfinite(var_j) else math.inf
-    stderr = value * math.log(10.0) * sd_theta if scale == "log" else sd_theta * LINEAR_UNIT
+    stderr = value * math.log(10.0) * sd_theta if FREE_PARAMETERS[name].scale == "log" else sd_theta * LINEAR_UNIT
     if not profile:
-        return ParameterEstimate(name, unit, value, stderr, (None, None), "not_profiled", None)
+        return ParameterEstimate(name, value, unit, stderr, (None, None), "not_profiled", None)
     (lo, pinned_lo), (hi, pinned_hi) = crossing(profile, threshold, -1), crossing(profile, threshold, +1)
     voided = [
         f"the profile rises {side} only with {', '.join(free[k] for k in pinned)} at its search bound: "
@@ -161,4 +298,4 @@ def estimate_from_profile(name, theta_j, var_j, profile, threshold, free=()) -> 
     else:
         verdict, bound = "not_identifiable", None
     pts = tuple((float(value_of(name, t)), float(d)) for t, d, _ in profile)
-    return ParameterEstimate(name, unit, value, stderr, ci, verdict, bound, pts, "; ".join(voided))
+    return ParameterEstimate(name, value, unit, stderr, ci, verdict, bound, pts, "; ".join(voided))

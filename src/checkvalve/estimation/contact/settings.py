@@ -4,19 +4,54 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
-__all__ = ["FREE_PARAMETERS", "DEFAULT_FREE", "PHASES", "LINEAR_UNIT", "ContactSettings", "theta_of", "value_of"]
+from checkvalve.choices import PHASES
 
-#: free parameters: (scale, parameter-set key ({v}: the valve) or None, SI unit, lower, upper bound)
-FREE_PARAMETERS: dict[str, tuple[str, str | None, str, float, float]] = {
-    "k_seat": ("log", "valve.{v}.k_seat", "N/m", 1e3, 1e12),
-    "c_seat": ("log", "valve.{v}.c_seat", "N*s/m", 1e-1, 1e6),
-    "k_stop": ("log", "valve.{v}.k_stop", "N/m", 1e3, 1e12),
-    "c_stop": ("log", "valve.{v}.c_stop", "N*s/m", 1e-1, 1e6),
-    "x_preload": ("log", "valve.x_preload", "m", 1e-4, 5e-2),
-    "mass": ("log", "valve.mass", "kg", 1e-4, 1e-1),
-    "offset": ("linear", None, "m", -2e-4, 2e-4),
-    "delay": ("linear", None, "s", -2e-4, 2e-4),
+__all__ = [
+    "FreeParameter",
+    "FREE_PARAMETERS",
+    "DEFAULT_FREE",
+    "PHASES",
+    "LINEAR_UNIT",
+    "ContactSettings",
+    "theta_of",
+    "value_of",
+]
+
+
+class FreeParameter(NamedTuple):
+    """A free parameter of the contact fit.
+
+    Parameters
+    ----------
+    scale : str
+        ``"log"`` (searched in decades) or ``"linear"`` (in um / us, see :data:`LINEAR_UNIT`).
+    key : str or None
+        Its key in the parameter set (``{v}``: the valve), or None if it is not a parameter of the set.
+    unit : str
+        Its SI unit.
+    lower, upper : float
+        The default search bounds [SI].
+    """
+
+    scale: str
+    key: str | None
+    unit: str
+    lower: float
+    upper: float
+
+
+#: the free parameters of the contact fit, by name
+FREE_PARAMETERS: dict[str, FreeParameter] = {
+    "k_seat": FreeParameter("log", "valve.{v}.k_seat", "N/m", 1e3, 1e12),
+    "c_seat": FreeParameter("log", "valve.{v}.c_seat", "N*s/m", 1e-1, 1e6),
+    "k_stop": FreeParameter("log", "valve.{v}.k_stop", "N/m", 1e3, 1e12),
+    "c_stop": FreeParameter("log", "valve.{v}.c_stop", "N*s/m", 1e-1, 1e6),
+    "x_preload": FreeParameter("log", "valve.x_preload", "m", 1e-4, 5e-2),
+    "mass": FreeParameter("log", "valve.mass", "kg", 1e-4, 1e-1),
+    "offset": FreeParameter("linear", None, "m", -2e-4, 2e-4),
+    "delay": FreeParameter("linear", None, "s", -2e-4, 2e-4),
 }
 DEFAULT_FREE = ("k_seat", "c_seat", "k_stop", "c_stop")
 LINEAR_UNIT = 1e-6  # offset in um, delay in us inside the NLP
@@ -24,7 +59,60 @@ LINEAR_UNIT = 1e-6  # offset in um, delay in us inside the NLP
 
 @dataclass(frozen=True)
 class ContactSettings:
-    """Settings of the contact fit (see the package docstring of :mod:`checkvalve.estimation.contact`)."""
+    """Settings of the contact fit (see the package docstring of :mod:`checkvalve.estimation.contact`).
+
+    Parameters
+    ----------
+    phases : str, optional
+        Which samples are fitted: ``"firm"`` (default) windows of firm contact; ``"position"`` windows
+        where the disc is measured at the seat or stop, whatever pushes it; ``"all"`` the whole record
+        with Eq. (15)'s switches smoothed over ``contact_width``.
+    contact_width : float, optional
+        Width of the C1 blend of the contact switch for ``phases="all"`` [m].
+    substeps : int, optional
+        Radau IIA substeps per sample interval.
+    margin_sigmas : float, optional
+        A sample is in firm contact when pressure and spring push the disc in by more than this many
+        standard deviations of the noise force (``sigma_dP`` times the valve area).
+    position_sigma : float or None, optional
+        Standard uncertainty of the measured position [m]; None: estimated from the data
+        (:func:`~checkvalve.estimation.screening.noise_std`, at least 0.1 um).
+    seating_sigma : float, optional
+        Standard deviation of the per-window, load-proportional seating error [m]; 0: no seating term.
+    pressure_sigma : float or None, optional
+        Standard uncertainty of the pressure difference [Pa]; None: estimated from the data (at least
+        300 Pa).
+    prior_decades : float, optional
+        Standard deviation of the Gaussian prior on each log-scale free parameter [decades], centred on
+        the parameter set.
+    max_iter : int, optional
+        IPOPT's iteration limit.
+    tol : float, optional
+        IPOPT's convergence tolerance.
+    revolutions : tuple of int or None, optional
+        The complete revolutions used, 0-based; None: all.
+    phase_average : bool, optional
+        Average the revolutions at equal crank angle before fitting.
+    min_window : int, optional
+        The fewest samples a window of contact must have to be fitted.
+    profile_step : float, optional
+        Nominal step of the profile likelihoods [decades for log parameters, um / us for linear ones].
+    profile_max_steps : int, optional
+        The most profile points per side.
+    level : float, optional
+        Confidence level of the profile intervals (the threshold is the chi-square quantile with one
+        degree of freedom, scaled by the reduced chi-square if above one).
+    mask_invalid : bool, optional
+        Leave invalid samples (NaN: dropouts, saturation, DAQ gaps) and positions beyond the valve's
+        travel out of the fit (a window ends at them); false: such a sample is an error.
+    reject_outliers : bool, optional
+        Leave isolated outliers (spikes) of the pressures and positions out of the fit.
+    outlier_sigmas : float, optional
+        Spike threshold in robust standard deviations
+        (:func:`checkvalve.estimation.screening.isolated_spikes`).
+    bounds : tuple of (str, float, float), optional
+        ``(name, lower, upper)`` in SI: search bounds that replace the defaults of :data:`FREE_PARAMETERS`.
+    """
 
     #: which samples are fitted: ``"firm"`` (default) windows of firm contact; ``"position"`` windows
     #: where the disc is measured at the seat or stop, whatever pushes it (transitions included);
@@ -55,21 +143,73 @@ class ContactSettings:
     bounds: tuple[tuple[str, float, float], ...] = ()
 
     def bounds_of(self, name: str) -> tuple[float, float]:
-        """The search bounds of free parameter ``name`` [SI]."""
+        """The search bounds of free parameter ``name`` [SI].
+
+        Parameters
+        ----------
+        name : str
+            A key of :data:`FREE_PARAMETERS`.
+
+        Returns
+        -------
+        tuple of float
+            ``(lower, upper)`` [SI unit of the parameter]: from ``bounds`` if given there, else the defaults.
+
+        Raises
+        ------
+        KeyError
+            If ``name`` is not a free parameter.
+        """
         given = {n: (lo, hi) for n, lo, hi in self.bounds}
-        return given.get(name, FREE_PARAMETERS[name][3:5])
-
-
-PHASES = ("firm", "position", "all")
+        default = FREE_PARAMETERS[name]
+        return given.get(name, (default.lower, default.upper))
 
 
 def theta_of(name: str, value: float) -> float:
-    """The NLP coordinate of free parameter ``name`` at ``value`` [SI]: decades or um / us."""
-    scale = FREE_PARAMETERS[name][0]
+    """The NLP coordinate of free parameter ``name`` at ``value`` [SI]: decades or um / us.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`FREE_PARAMETERS`.
+    value : float
+        The parameter's value [SI unit of the parameter]; positive for a log-scale parameter.
+
+    Returns
+    -------
+    float
+        ``log10(value)`` for a log-scale parameter, ``value / LINEAR_UNIT`` (um or us) for a linear one.
+
+    Raises
+    ------
+    KeyError
+        If ``name`` is not a free parameter.
+    ValueError
+        If ``value`` is not positive for a log-scale parameter.
+    """
+    scale = FREE_PARAMETERS[name].scale
     return math.log10(value) if scale == "log" else value / LINEAR_UNIT
 
 
 def value_of(name: str, theta):
-    """The value [SI] of free parameter ``name`` at NLP coordinate ``theta`` (inverse of :func:`theta_of`)."""
-    scale = FREE_PARAMETERS[name][0]
+    """The value [SI] of free parameter ``name`` at NLP coordinate ``theta`` (inverse of :func:`theta_of`).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`FREE_PARAMETERS`.
+    theta : float or numpy.ndarray
+        The NLP coordinate [decades, or um / us].
+
+    Returns
+    -------
+    float or numpy.ndarray
+        ``10**theta`` or ``theta * LINEAR_UNIT`` [SI unit of the parameter], of the shape of ``theta``.
+
+    Raises
+    ------
+    KeyError
+        If ``name`` is not a free parameter.
+    """
+    scale = FREE_PARAMETERS[name].scale
     return 10.0**theta if scale == "log" else theta * LINEAR_UNIT

@@ -28,7 +28,41 @@ _RADAU_C = np.array([1.0 / 3.0, 1.0])
 
 @dataclass
 class Problem:
-    """The transcribed NLP of one fit: IPOPT solver, bounds, prior, and the functions the fit evaluates."""
+    """The transcribed NLP of one fit: IPOPT solver, bounds, prior, and the functions the fit evaluates.
+
+    The unknowns ``w`` are the ``n_theta`` free parameters in NLP coordinates (decades, or um / us; see
+    :func:`~checkvalve.estimation.contact.settings.theta_of`) first, then per window the scaled states
+    ``(x [mm], v [0.1 m/s])`` at every sample, the Radau stages and (with a seating term) the window's
+    seating error [um].
+
+    Parameters
+    ----------
+    solver : casadi.Function
+        IPOPT on ``min f(w)`` subject to ``g(w) = 0`` (collocation and continuity) and the bounds.
+    w0_builder : callable
+        ``w0_builder(theta) -> numpy.ndarray``: a start for every unknown from a forward simulation of
+        the windows with the same discretisation at parameters ``theta``; raises
+        :class:`~checkvalve.errors.EstimationError` if a window cannot be simulated.
+    n_theta : int
+        Number of free parameters.
+    lbx, ubx : numpy.ndarray
+        Bounds of ``w``, shape ``(len(w),)``: the search bounds on the parameters, infinite elsewhere.
+    theta_prior : numpy.ndarray
+        Centres of the Gaussian priors [NLP coordinates], shape ``(n_theta,)``: the parameter set's values
+        (0 for offset and delay).
+    prior_sigma : numpy.ndarray
+        Their widths, shape ``(n_theta,)``: ``prior_decades`` for log parameters, 100 um / us for linear.
+    objective_parts : casadi.Function
+        ``w -> (data misfit, prior term per parameter)``; the objective is their sum.
+    jac_g : casadi.Function
+        ``w ->`` the (sparse) Jacobian of the equality constraints, shape ``(n_g, len(w))``.
+    hessian : numpy.ndarray or scipy.sparse.spmatrix
+        Hessian of the objective in ``w`` (constant: the objective is quadratic in the unknowns).
+    residual_fn : casadi.Function
+        ``w ->`` the model's positions [m] at every fitted sample, windows in order.
+    n_g : int
+        Number of equality constraints.
+    """
 
     solver: ca.Function
     w0_builder: Callable
@@ -44,7 +78,34 @@ class Problem:
     n_g: int
 
     def solve(self, w0, lbx=None, ubx=None, lam_x0=None, lam_g0=None):
-        """IPOPT from ``w0`` (bounds default to the problem's; multipliers warm-start it): (sol, w, status, iters)."""
+        """IPOPT from ``w0`` (bounds default to the problem's; multipliers warm-start it): (sol, w, status, iters).
+
+        Parameters
+        ----------
+        w0 : numpy.ndarray
+            Start of the unknowns, shape ``(len(lbx),)``.
+        lbx, ubx : numpy.ndarray, optional
+            Bounds of the unknowns (default the problem's); equal entries fix an unknown (a profile).
+        lam_x0, lam_g0 : numpy.ndarray, optional
+            Multipliers of the bounds and the constraints from an earlier solution, to warm-start IPOPT
+            (used only when ``lam_x0`` is given).
+
+        Returns
+        -------
+        sol : dict
+            CasADi's solution (``x``, ``f``, ``g``, ``lam_x``, ``lam_g``).
+        w : numpy.ndarray
+            The unknowns at the solution, 1-D.
+        status : str
+            IPOPT's return status (``"Solve_Succeeded"``, ``"Solved_To_Acceptable_Level"``, or a failure).
+        iterations : int
+            IPOPT iterations.
+
+        References
+        ----------
+        A. Wächter, L. T. Biegler, "On the implementation of an interior-point filter line-search algorithm
+        for large-scale nonlinear programming", Math. Program. 106 (2006) 25-57.
+        """
         args = {
             "x0": w0,
             "lbg": 0.0,
@@ -87,11 +148,53 @@ def _interval_function(f_model, nsub: int, h: float, n_theta: int, psym_of) -> c
 def build_problem(
     experiments: Sequence[Experiment], pset: ParameterSet, valve: str, free: Sequence[str], settings: ContactSettings
 ):
+    """Transcribe the contact fit over every window of ``experiments`` into an NLP (package docstring).
+
+    Each window is a multiple-shooting segment of the valve-only disc model in that window's contact
+    (the seat or stop branch of Eq. (15), or the smoothed switches for ``phases="all"``), each sample
+    interval integrated by two-stage Radau IIA collocation with ``settings.substeps`` substeps and the
+    pressure difference interpolated linearly (shifted to first order by the ``delay`` parameter). The
+    objective is the position misfit over ``sigma_x`` (measured positions minus ``offset``, plus the
+    load-proportional seating term with its prior) and a Gaussian prior per free parameter.
+
+    Parameters
+    ----------
+    experiments : sequence of Experiment
+        The prepared files (fitted jointly).
+    pset : checkvalve.parameters.ParameterSet
+        The parameter set: every fixed parameter, and the starting values and prior centres of the free.
+    valve : str
+        ``"inlet"`` or ``"delivery"``.
+    free : sequence of str
+        Free parameters, keys of :data:`~checkvalve.estimation.contact.settings.FREE_PARAMETERS`, in the
+        order of the unknowns.
+    settings : ContactSettings
+        Substeps, seating term, prior width, IPOPT limits, search bounds, ``contact_width``.
+
+    Returns
+    -------
+    Problem
+        The NLP with its IPOPT solver (exact Hessian of the Lagrangian), bounds, priors, start builder
+        and the functions the fit and its covariance evaluate.
+
+    Raises
+    ------
+    KeyError
+        If a name in ``free`` is not a free parameter (:func:`~checkvalve.estimation.contact.fit.fit_contact`
+        checks this first).
+
+    References
+    ----------
+    Eq. (15) of the seed paper for the contact branches; E. Hairer, G. Wanner,
+    "Solving Ordinary Differential Equations II", 2nd ed., Springer (1996), Section IV.5 (Radau IIA);
+    H. G. Bock, K. J. Plitt, "A multiple shooting algorithm for direct solution of optimal control
+    problems", IFAC Proc. 17 (1984) 1603-1608.
+    """
     names = parameter_names(pset)
     flat = pset.flat()
     p_base = np.array([flat[k] for k in names[:-3]] + [0.0, 0.0, 0.0])  # condition entries: unused here
     n_theta = len(free)
-    keys = {n: (FREE_PARAMETERS[n][1] or "").format(v=valve) for n in free}
+    keys = {n: (FREE_PARAMETERS[n].key or "").format(v=valve) for n in free}
 
     def psym_of(th):
         """The model's parameter vector with the free entries (not offset and delay, which act on the
@@ -138,7 +241,7 @@ def build_problem(
             model_pos.append(predicted.T + offset)
             inits.append((e, win, h))
     theta_prior = np.array([theta_of(n, flat[keys[n]]) if keys[n] else 0.0 for n in free])
-    prior_sigma = np.array([settings.prior_decades if FREE_PARAMETERS[n][0] == "log" else 100.0 for n in free])
+    prior_sigma = np.array([settings.prior_decades if FREE_PARAMETERS[n].scale == "log" else 100.0 for n in free])
     prior_terms = ((theta - ca.DM(theta_prior)) / ca.DM(prior_sigma)) ** 2
     f = misfit + ca.sum1(prior_terms)
     w = ca.vertcat(theta, *blocks)
@@ -218,7 +321,22 @@ def _initialiser(inits, interval, nsub, n_theta, seating: bool):
 
 
 def covariance(problem: Problem, w: np.ndarray) -> np.ndarray:
-    """Parameter block of the inverse KKT matrix of the Gauss-Newton problem (f = sum r^2, so J^T J = H/2)."""
+    """Parameter block of the inverse KKT matrix of the Gauss-Newton problem (f = sum r^2, so J^T J = H/2).
+
+    Parameters
+    ----------
+    problem : Problem
+        The transcribed NLP.
+    w : numpy.ndarray
+        The unknowns at the optimum, shape ``(len(problem.lbx),)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Covariance of the free parameters [NLP coordinates: decades^2, or um^2 / us^2], shape
+        ``(n_theta, n_theta)``, the prior included (the Laplace approximation); all ``inf`` if the KKT
+        matrix is singular.
+    """
     A = problem.jac_g(w)
     A = sp.csc_matrix(A.sparse()) if hasattr(A, "sparse") else sp.csc_matrix(np.asarray(A))
     n = w.size

@@ -56,7 +56,7 @@ _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)
 class ChannelSpec:
     """How one trace channel is made from one recorded channel.
 
-    Attributes
+    Parameters
     ----------
     name : str
         Trace channel name (``cylinder_pressure``, ...).
@@ -69,7 +69,7 @@ class ChannelSpec:
     delay : float
         Lag of the channel behind the time base [s]; shifted back on import.
     range : tuple of float or None
-        Raw limits ``(low, high)``; raw values at or beyond either are saturated.
+        Raw limits ``(low, high)`` [raw unit]; raw values at or beyond either are saturated.
     """
 
     name: str
@@ -88,7 +88,21 @@ class ChannelSpec:
 
 @dataclass(frozen=True)
 class ChannelMap:
-    """A checked channel map: ``channels`` in map order, extra root ``attributes``, the file's ``text``."""
+    """A checked channel map: ``channels`` in map order, extra root ``attributes``, the file's ``text``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The map file.
+    text : str
+        Its text as read (kept with the imported traces as provenance).
+    channels : dict of str to ChannelSpec
+        Trace channel name -> how it is made, in map order.
+    attributes : dict of str to str or float
+        Extra root attributes for the trace file (``[attributes]`` without ``pump_speed_rpm``).
+    pump_speed_rpm : float or None
+        ``attributes.pump_speed_rpm`` [rpm] if the map gives it; None: estimated from the piston.
+    """
 
     path: Path
     text: str
@@ -97,7 +111,20 @@ class ChannelMap:
     pump_speed_rpm: float | None
 
     def error(self, key: str, message: str) -> ParameterError:
-        """A one-line error naming the map file and ``key``."""
+        """A one-line error naming the map file and ``key``.
+
+        Parameters
+        ----------
+        key : str
+            Dotted key in the map (``"channels.cylinder_pressure.unit"``).
+        message : str
+            What is wrong with it.
+
+        Returns
+        -------
+        checkvalve.errors.ParameterError
+            ``"<path>: <key>: <message>"``, for the caller to raise.
+        """
         return _error(self.path, key, message)
 
 
@@ -106,7 +133,26 @@ def _error(path: Path, key: str, message: str) -> ParameterError:
 
 
 def unit_problem(unit: str, name: str) -> str | None:
-    """Why ``unit`` cannot be the unit of trace channel ``name`` (None if it can)."""
+    """Why ``unit`` cannot be the unit of trace channel ``name`` (None if it can).
+
+    Parameters
+    ----------
+    unit : str
+        A unit string (anything :mod:`pint` parses).
+    name : str
+        A trace channel name, a key of :data:`TRACE_CHANNELS`.
+
+    Returns
+    -------
+    str or None
+        ``"unknown unit ..."`` or ``"... is not convertible to ..."``; None if ``unit`` has the
+        dimension of the channel's SI unit.
+
+    Raises
+    ------
+    KeyError
+        If ``name`` is not a trace channel.
+    """
     si = TRACE_CHANNELS[name]
     try:
         ok = units.compatible(unit, si)
@@ -116,7 +162,29 @@ def unit_problem(unit: str, name: str) -> str | None:
 
 
 def read_channel_map(path: str | Path) -> ChannelMap:
-    """Read and check a channel map (see the module docstring); raises :class:`ParameterError`."""
+    """Read and check a channel map (see the module docstring); raises :class:`ParameterError`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The map's TOML file.
+
+    Returns
+    -------
+    ChannelMap
+        The checked map: one :class:`ChannelSpec` per mapped trace channel (``delay`` in [s]), the
+        extra attributes, ``pump_speed_rpm`` if given, and the file's text.
+
+    Raises
+    ------
+    checkvalve.errors.ParameterError
+        If the file is missing or not valid TOML, has a section other than ``channels`` / ``attributes``,
+        maps no or an unknown trace channel, has an unknown channel key, a missing source, a non-finite
+        gain or offset, a unit of the wrong dimension, a delay that is not a time with its unit, a range
+        that is not ``[low, high]`` with low < high, a delay or range on ``time``, lacks a required
+        channel (or a valve's position or LTS voltage), or has a non-positive ``pump_speed_rpm``, a
+        reserved attribute or an attribute that is not a string or number.
+    """
     path = Path(path)
     doc = tomlfile.read_toml(path, ParameterError, "channel map")
     for key in doc:

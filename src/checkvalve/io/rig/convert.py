@@ -25,7 +25,7 @@ __all__ = ["Physical", "physical", "time_problem", "on_time_base"]
 class Physical:
     """A channel in SI on its own samples, with the invalid ones as NaN.
 
-    Attributes
+    Parameters
     ----------
     values : numpy.ndarray
         SI values [SI unit of the trace channel].
@@ -42,7 +42,30 @@ class Physical:
 
 
 def physical(spec: ChannelSpec, raw: RawChannel, cmap: ChannelMap, recording: Recording) -> Physical:
-    """``gain * raw + offset`` of ``raw`` in SI, invalid samples as NaN (see the module docstring)."""
+    """``gain * raw + offset`` of ``raw`` in SI, invalid samples as NaN (see the module docstring).
+
+    Parameters
+    ----------
+    spec : ChannelSpec
+        The map's entry for the channel: gain, offset, unit, range.
+    raw : RawChannel
+        The recorded samples, shape ``(n,)``, and the file's unit.
+    cmap : ChannelMap
+        The channel map, for messages naming its file and key.
+    recording : Recording
+        The recording, for messages naming its file.
+
+    Returns
+    -------
+    Physical
+        The values in the trace channel's SI unit, shape ``(n,)`` (NaN where the raw sample is
+        non-finite or saturated), the unit used, and the counts of both kinds of invalid sample.
+
+    Raises
+    ------
+    checkvalve.errors.ParameterError
+        If neither the map nor the file gives a unit, or the file's unit has the wrong dimension.
+    """
     unit = spec.unit or raw.unit
     if unit is None:
         raise cmap.error(
@@ -65,7 +88,19 @@ def physical(spec: ChannelSpec, raw: RawChannel, cmap: ChannelMap, recording: Re
 
 
 def time_problem(time: np.ndarray) -> str | None:
-    """Why ``time`` [s] cannot be a time base (not finite, not strictly increasing), or None."""
+    """Why ``time`` [s] cannot be a time base (not finite, not strictly increasing), or None.
+
+    Parameters
+    ----------
+    time : numpy.ndarray
+        Candidate sample times [s], shape ``(n,)``.
+
+    Returns
+    -------
+    str or None
+        ``"not finite at sample k"`` or ``"not strictly increasing at sample k"`` (the first such
+        sample), or None if ``time`` is a valid time base.
+    """
     bad = np.nonzero(~np.isfinite(time))[0]
     if bad.size:
         return f"not finite at sample {int(bad[0])}"

@@ -1,14 +1,14 @@
 """Readers of rig recordings: each yields, per wanted channel, the raw samples, its own time and its unit.
 
-=================  ============================================  ==========================================
-extension          channel name                                  time and unit
-=================  ============================================  ==========================================
-``.tdms``          ``group/channel``                             ``wf_start_offset`` + k ``wf_increment``;
-                                                                 ``unit_string``
-``.mf4``, ``.mdf`` MDF channel name                              the channel's timestamps; its unit
-``.mat``           dotted path ``struct.field`` (v5 and v7.3)    none (map ``time``); none
-``.csv``, ``.txt`` header cell as written                        none (map ``time``); ``name [unit]`` header
-=================  ============================================  ==========================================
+==================  ============================================  ==========================================
+extension           channel name                                  time and unit
+==================  ============================================  ==========================================
+``.tdms``           ``group/channel``                             ``wf_start_offset`` + k ``wf_increment``;
+                                                                  ``unit_string``
+``.mf4``, ``.mdf``  MDF channel name                              the channel's timestamps; its unit
+``.mat``            dotted path ``struct.field`` (v5 and v7.3)    none (map ``time``); none
+``.csv``, ``.txt``  header cell as written                        none (map ``time``); ``name [unit]`` header
+==================  ============================================  ==========================================
 
 The readers do no conversion: that is :mod:`checkvalve.io.rig.convert`'s, for every format alike.
 """
@@ -34,7 +34,19 @@ __all__ = ["Recording", "SUFFIXES", "read_recording"]
 
 @dataclass(frozen=True)
 class Recording:
-    """The channel names of a recording (``names``, in file order) and the wanted ones read (``channels``)."""
+    """The channel names of a recording (``names``, in file order) and the wanted ones read (``channels``).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The recording file.
+    kind : str
+        Its format: ``"TDMS"``, ``"MDF"``, ``"MAT"`` or ``"CSV"``.
+    names : tuple of str
+        Every channel name in the file, in file order, as the module docstring's table spells them.
+    channels : dict of str to RawChannel
+        The wanted channels the file has, by name, as recorded (no conversion).
+    """
 
     path: Path
     kind: str
@@ -124,6 +136,26 @@ def read_recording(path: str | Path, wanted: Collection[str]) -> Recording:
 
     Raises a one-line :class:`DatasetError` naming the file when it is missing, of an unsupported type,
     or does not open as its format.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A ``.tdms``, ``.mf4`` / ``.mdf``, ``.mat`` or ``.csv`` / ``.txt`` recording.
+    wanted : collection of str
+        Channel names to read (spelled as in the module docstring's table); names the file lacks are
+        skipped, not an error.
+
+    Returns
+    -------
+    Recording
+        The format, all channel names and the wanted channels found.
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If the suffix is not supported, the file does not exist, a wanted channel is not a numeric
+        vector of 2 samples or more (or its times do not match it), a CSV cell is not a number, or
+        the format library fails to read the file.
     """
     path = Path(path)
     suffix = path.suffix.lower()

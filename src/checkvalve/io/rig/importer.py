@@ -41,14 +41,20 @@ def import_recording(
     Returns
     -------
     ImportSummary
+        What was written: per channel the source, unit, invalid-sample counts, delay and whether it was
+        resampled; the time base's samples, rate [Hz] and duration [s]; the pump speed [rpm] and whether
+        it was estimated from ``piston_position``.
 
     Raises
     ------
-    ParameterError
-        A problem of the map (names the map file and the key).
-    DatasetError
-        A problem of the recording (names the file).
-    OutputExistsError
+    checkvalve.errors.ParameterError
+        A problem of the map (names the map file and the key), including a source the recording lacks,
+        no time base, a time base that is not finite and strictly increasing, a delay not shorter than
+        the record, and a pump speed neither given nor estimable.
+    checkvalve.errors.DatasetError
+        A problem of the recording (names the file), or traces that fail the checks of
+        :func:`~checkvalve.io.traces.write_traces`.
+    checkvalve.errors.OutputExistsError
         ``out`` exists and ``overwrite`` is false. Nothing is written on any error.
     """
     file, out = Path(file), Path(out)

@@ -23,7 +23,30 @@ _NUMERIC_CLASSES += tuple("u" + c for c in _NUMERIC_CLASSES if c.startswith("int
 
 
 def read_mat(path: Path, wanted: Collection[str]) -> tuple[list[str], dict[str, RawChannel]]:
-    """The dotted paths of the numeric arrays in ``path`` and the ``wanted`` ones, read."""
+    """The dotted paths of the numeric arrays in ``path`` and the ``wanted`` ones, read.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A MAT file, v4 to v7 (read by :func:`scipy.io.loadmat`) or v7.3 (HDF5, read by h5py).
+    wanted : collection of str
+        Dotted paths to read (``"run.daq.p"``); paths the file lacks are skipped.
+
+    Returns
+    -------
+    names : list of str
+        Dotted path of every numeric array of more than one element, in file order.
+    channels : dict of str to RawChannel
+        The wanted ones found, squeezed to 1-D, without time or unit (MAT files carry neither).
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If a wanted array is not a vector once squeezed.
+    Exception
+        Whatever scipy or h5py raise on a malformed file (:func:`~checkvalve.io.rig.formats.read_recording`
+        turns it into a :class:`~checkvalve.errors.DatasetError`).
+    """
     import scipy.io
 
     try:

@@ -16,7 +16,7 @@ __all__ = ["RawChannel", "raw_channel"]
 class RawChannel:
     """One recorded channel as the file holds it.
 
-    Attributes
+    Parameters
     ----------
     values : numpy.ndarray
         Raw samples, 1-D float64 [``unit``].
@@ -32,7 +32,31 @@ class RawChannel:
 
 
 def raw_channel(path: Path, name: str, values, time=None, unit: str | None = None) -> RawChannel:
-    """A :class:`RawChannel`, checked to be a numeric vector of 2 samples or more (else a :class:`DatasetError`)."""
+    """A :class:`RawChannel`, checked to be a numeric vector of 2 samples or more (else a :class:`DatasetError`).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The recording, for messages.
+    name : str
+        The channel's name in the recording, for messages.
+    values : array_like
+        Raw samples, converted to float64; shape ``(n,)`` with ``n >= 2``.
+    time : array_like or None, optional
+        The channel's own sample times [s], shape ``(n,)``; None when the file has no timing.
+    unit : str or None, optional
+        The file's unit of ``values``; blank or None: no unit.
+
+    Returns
+    -------
+    RawChannel
+        The samples, their times and the unit (stripped; None if blank).
+
+    Raises
+    ------
+    checkvalve.errors.DatasetError
+        If the values are not numeric, not 1-D, fewer than 2, or ``time`` has another shape.
+    """
     try:
         data = np.asarray(values, dtype=float)
     except (TypeError, ValueError):

@@ -17,6 +17,20 @@ __all__ = ["estimate_pump_speed"]
 def estimate_pump_speed(time: np.ndarray, piston: np.ndarray) -> float:
     """Pump speed [rpm] from ``piston`` [m] sampled at ``time`` [s] (NaN: invalid samples).
 
+    Parameters
+    ----------
+    time : numpy.ndarray
+        Sample times [s], shape ``(n,)``, increasing.
+    piston : numpy.ndarray
+        Piston position [m] (or any unit: only crossings count), shape ``(n,)``; NaN marks invalid
+        samples.
+
+    Returns
+    -------
+    float
+        ``60 * cycles / span`` [rpm]: the whole number of crank cycles between the first and last
+        clear rising mid-stroke crossings over the time between them.
+
     Raises
     ------
     ValueError

@@ -5,14 +5,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from checkvalve.schemas import Record, entry
+
 __all__ = ["ChannelReport", "ImportSummary"]
 
 
 @dataclass(frozen=True)
-class ChannelReport:
+class ChannelReport(Record):
     """What became of one mapped channel.
 
-    Attributes
+    Parameters
     ----------
     name, source : str
         Trace channel and recorded channel.
@@ -30,27 +32,30 @@ class ChannelReport:
         Whether the channel was interpolated from its own raster onto the time base.
     """
 
-    name: str
+    name: str = entry(name=True)
     source: str
     unit: str
     samples: int
     nonfinite: int
     saturated: int
     outside: int
-    delay: float
+    delay: float = entry("delay_s")
     resampled: bool
 
 
 @dataclass(frozen=True)
-class ImportSummary:
+class ImportSummary(Record):
     """The result of :func:`import_recording`; :meth:`summary` is the table the command line prints.
 
-    Attributes
+    A :class:`checkvalve.schemas.Record`: ``to_dict`` is the import as JSON-ready data (SI: seconds, hertz;
+    units as named), ``from_json`` reads it back.
+
+    Parameters
     ----------
     output, source_file : pathlib.Path
         Trace file written and recording read.
     channels : tuple of ChannelReport
-        One per mapped channel, in map order.
+        One per mapped channel, in map order (in the file: an object keyed by channel name).
     samples : int
         Samples on the time base.
     sample_rate : float
@@ -67,42 +72,23 @@ class ImportSummary:
 
     output: Path
     source_file: Path
-    channels: tuple[ChannelReport, ...]
     samples: int
-    sample_rate: float
-    duration: float
+    sample_rate: float = entry("sample_rate_hz")
+    duration: float = entry("duration_s")
     pump_speed_rpm: float
     pump_speed_estimated: bool
     resampling: str | None
-
-    def to_dict(self) -> dict:
-        """The import as JSON-ready data (SI: seconds, hertz; units as named)."""
-        return {
-            "output": str(self.output),
-            "source_file": str(self.source_file),
-            "samples": self.samples,
-            "sample_rate_hz": self.sample_rate,
-            "duration_s": self.duration,
-            "pump_speed_rpm": self.pump_speed_rpm,
-            "pump_speed_estimated": self.pump_speed_estimated,
-            "resampling": self.resampling,
-            "channels": {
-                c.name: {
-                    "source": c.source,
-                    "unit": c.unit,
-                    "samples": c.samples,
-                    "nonfinite": c.nonfinite,
-                    "saturated": c.saturated,
-                    "outside": c.outside,
-                    "delay_s": c.delay,
-                    "resampled": c.resampled,
-                }
-                for c in self.channels
-            },
-        }
+    channels: tuple[ChannelReport, ...]
 
     def summary(self) -> str:
-        """A short human-readable table of the import."""
+        """A short human-readable table of the import.
+
+        Returns
+        -------
+        str
+            A header line (files, samples, rate, duration, pump speed and where it came from), one row
+            per channel (source, unit, sample counts, delay [us]), a note on NaN and the resampling.
+        """
         how = "estimated from piston_position" if self.pump_speed_estimated else "from the map"
         lines = [
             f"{self.source_file.name} -> {self.output}: {self.samples} samples at {self.sample_rate:.6g} Hz, "

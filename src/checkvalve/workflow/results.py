@@ -1,0 +1,327 @@
+"""The main result file of each stage, typed: a calibration's record plus what the stage adds (provenance,
+the scale-factor sensitivity, the pump's calibrated groups ...).
+
+One :class:`checkvalve.schemas.Record` per file; :data:`STAGE_RESULTS` names the class of each stage kind,
+which :mod:`checkvalve.workflow.runner` loads a stage's result with and ``python -m checkvalve.schemas``
+writes the schemas of.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from checkvalve.estimation.cd_result import CdFitRecord
+from checkvalve.estimation.contact.result import ContactFitRecord
+from checkvalve.estimation.optics_result import LtsRecord, RefractiveRecord
+from checkvalve.io.rig.summary import ImportSummary
+from checkvalve.schemas import Record, entry
+from checkvalve.workflow.calibrated import HeldParameter
+from checkvalve.workflow.prediction import Propagation
+
+__all__ = [
+    "FileRef",
+    "ImportProvenance",
+    "ImportStageResult",
+    "OpticsProvenance",
+    "RefractiveStageResult",
+    "LtsStageResult",
+    "CdProvenance",
+    "CdStageResult",
+    "ScaleFactorSensitivity",
+    "ContactProvenance",
+    "ContactStageResult",
+    "PumpGroup",
+    "ForceTerms",
+    "ValveTiming",
+    "Table6",
+    "NominalRun",
+    "PumpStageResult",
+    "STAGE_RESULTS",
+]
+
+
+@dataclass(frozen=True)
+class FileRef(Record):
+    """An input file and the SHA-256 of its bytes."""
+
+    path: str
+    sha256: str
+
+
+# ----------------------------------------------------------------------------------------------
+# import
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ImportProvenance(Record):
+    """Who imported what: checkvalve's version, when, the recording and the channel map."""
+
+    checkvalve: str
+    created: str
+    recording: FileRef
+    map: FileRef
+
+
+@dataclass(frozen=True)
+class ImportStageResult(Record):
+    """``import.json``: what became of each channel of a rig recording, and the provenance."""
+
+    json_strict = True
+
+    summary: ImportSummary = entry(inline=True)
+    provenance: ImportProvenance
+
+
+# ----------------------------------------------------------------------------------------------
+# optics
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OpticsProvenance(Record):
+    """An optics calibration's input file (and its hash), Monte Carlo trials and seed; for the scale factors,
+    the ``refractive.json`` whose indices were used."""
+
+    checkvalve: str
+    created: str
+    input: str
+    sha256: str
+    monte_carlo_trials: int | str
+    seed: int
+    indices: str | None = entry(optional=True, default=None)
+
+
+def _g4(x) -> str:
+    return "-" if x is None else f"{x:.4g}"
+
+
+@dataclass(frozen=True)
+class RefractiveStageResult(Record):
+    """``refractive.json``: the refractive index of each material (Eq. 30) with its uncertainties."""
+
+    materials: dict[str, RefractiveRecord]
+    provenance: OpticsProvenance
+
+    def summary(self) -> str:
+        """The indices as a table, with the paper's Table 3 beside them."""
+        out = [
+            f"Refractive indices from {self.provenance.input} (Eq. 30); "
+            "uncertainties: Eq. 31 bound, GUM and Monte Carlo std",
+            f"  {'material':16s}{'n':>9s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'MC 95% interval':>20s}"
+            f"{'GUM ok':>8s}{'err [%]':>9s}   {'Table 3: n':>10s}{'Eq.31 [%]':>11s}{'err [%]':>9s}",
+        ]
+        for name, m in self.materials.items():
+            mc, p = m.monte_carlo, m.paper
+            lo, hi = mc.ci95
+            out.append(
+                f"  {name:16s}{m.n:9.4f}{m.u_eq31_percent:11.4f}{m.u_gum_percent:9.4f}"
+                f"{mc.std_percent:8.4f}   [{lo:.4f}, {hi:.4f}]{'yes' if mc.gum_validated else 'no':>8s}"
+                f"{_g4(m.error_percent):>9s}"
+                f"   {_g4(p.get('paper_n')):>10s}{_g4(p.get('paper_u_eq31_percent')):>11s}"
+                f"{_g4(p.get('paper_error_percent')):>9s}"
+            )
+        out.append(
+            "  largest share of the GUM variance: "
+            + "; ".join(f"{name} {m.dominant()}" for name, m in self.materials.items())
+        )
+        out.append(
+            "  GUM ok: the GUM interval agrees with the Monte Carlo one within the JCGM 101 8 tolerance (2 digits)"
+        )
+        return "\n".join(out)
+
+
+@dataclass(frozen=True)
+class LtsStageResult(Record):
+    """``lts.json``: the actual LTS scale factor of each manifold (Eqs. 32-41) with its uncertainties."""
+
+    manifolds: dict[str, LtsRecord]
+    provenance: OpticsProvenance
+
+    def summary(self) -> str:
+        """The scale factors as a table, with the paper's values beside them."""
+        prov = self.provenance
+        source = f"indices from {prov.indices}" if prov.indices else "indices from the geometry file"
+        out = [
+            f"LTS actual scale factors from {prov.input} (Eqs. 32-41; {source})",
+            f"  {'manifold':10s}{'C_act [mm/V]':>13s}{'Eq.31 [%]':>11s}{'GUM [%]':>9s}{'MC [%]':>8s}{'GUM ok':>8s}"
+            f"{'linearity [um]':>16s}{'oil gap [mm]':>14s}   {'paper [mm/V]':>12s}{'Eq.31 [%]':>11s}",
+        ]
+        for name, m in self.manifolds.items():
+            mc, p = m.monte_carlo, m.paper
+            out.append(
+                f"  {name:10s}{m.scale_factor_mm_per_v:13.4f}{m.u_eq31_percent:11.4f}"
+                f"{m.u_gum_percent:9.4f}{mc.std_percent:8.4f}{'yes' if mc.gum_validated else 'no':>8s}"
+                f"{m.linearity_um:16.4f}"
+                f"{m.oil_gap_mm:14.3f}   {_g4(p.get('paper_scale_factor')):>12s}"
+                f"{_g4(p.get('paper_u_eq31_percent')):>11s}"
+            )
+        out.append(
+            "  largest share of the GUM variance: "
+            + "; ".join(f"{name} {m.dominant()}" for name, m in self.manifolds.items())
+        )
+        return "\n".join(out)
+
+
+# ----------------------------------------------------------------------------------------------
+# Cd and contact
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CdProvenance(Record):
+    """checkvalve's version, when, and the fit's loss and number of starts."""
+
+    checkvalve: str
+    created: str
+    loss: str
+    starts: int
+
+
+@dataclass(frozen=True)
+class CdStageResult(Record):
+    """``cd_fit.json``: the Cd calibration (Eq. 27) and its provenance."""
+
+    fit: CdFitRecord = entry(inline=True)
+    provenance: CdProvenance
+
+
+@dataclass(frozen=True)
+class ScaleFactorSensitivity(Record):
+    """How the contact parameters move with the LTS scale factor ``s``: its relative standard uncertainty,
+    ``d ln p / d ln s`` per parameter (offset, delay: ``d p / d ln s`` [SI]) and the standard errors with it."""
+
+    u_relative: float
+    sensitivity: dict[str, float]
+    sensitivity_note: str
+    stderr_with_scale: dict[str, float]
+
+
+@dataclass(frozen=True)
+class ContactProvenance(Record):
+    """checkvalve's version, when, the trace files, the LTS result or scale factor [mm/V], the fit's settings."""
+
+    checkvalve: str
+    created: str
+    traces: tuple[str, ...]
+    lts: str | None
+    scale_factor_mm_per_v: float | None
+    settings: dict
+
+
+@dataclass(frozen=True)
+class ContactStageResult(Record):
+    """``contact_fit.json``: a valve's contact fit, its scale-factor sensitivity (with an LTS result) and provenance."""
+
+    fit: ContactFitRecord = entry(inline=True)
+    scale_factor: ScaleFactorSensitivity | None = entry(optional=True)
+    provenance: ContactProvenance
+
+
+# ----------------------------------------------------------------------------------------------
+# pump
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PumpGroup(Record):
+    """A calibrated group carried into the predictions: its coordinates, their standard deviations, the
+    parameter-set entries they move."""
+
+    name: str
+    label: str
+    coordinates: tuple[str, ...]
+    std: tuple[float, ...]
+    keys: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ForceTerms(Record):
+    """The largest ``|F|`` of each force term on a valve disc [N]."""
+
+    pressure: float
+    spring: float
+    contact: float
+    stiction: float
+    steady_flow: float
+    transient_flow: float
+
+
+@dataclass(frozen=True)
+class ValveTiming(Record):
+    """When a valve opens, reaches and leaves its stop, and closes [deg after TDC; None: not in the
+    revolution], and how often it opens."""
+
+    opens: float | None
+    reaches_stop: float | None
+    leaves_stop: float | None
+    closes: float | None
+    openings: int
+
+
+@dataclass(frozen=True)
+class Table6(Record):
+    """The paper's Table 6 delivery [cc/rev] (modelled, measured) and the difference from the modelled [%]."""
+
+    modelled: float | None
+    measured: float | None
+    error_vs_modelled_percent: float | None
+
+
+@dataclass(frozen=True)
+class NominalRun(Record):
+    """The nominal cyclic steady state at one condition (the layout of
+    :meth:`checkvalve.simulation.SimulationResult.to_dict`; units in the key names)."""
+
+    condition: str
+    speed_rpm: float
+    delivery_cc_per_rev: float
+    intake_cc_per_rev: float
+    displaced_volume_cc: float
+    volumetric_efficiency: float
+    backflow_cc_per_rev: dict[str, float]
+    valve_timing_deg: dict[str, ValveTiming]
+    max_reynolds: dict[str, float]
+    max_pressure_force_n: dict[str, float]
+    force_budget_n: dict[str, ForceTerms]
+    force_budget_open_n: dict[str, ForceTerms]
+    load_pressure_mpa: dict[str, float]
+    cylinder_pressure_mpa: dict[str, float]
+    vo_area_m2: float
+    vo_area_solved: bool
+    vo_area_plausible_m2: tuple[float, float]
+    paper_table6_cc_per_rev: Table6
+    converged: bool
+    newton_iterations: int
+    periodic_mismatch: float
+    periodic_slow_correction: float
+    wall_time_s: float
+    warnings: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class PumpStageResult(Record):
+    """``pump.json``: the predictions with their calibrated uncertainty, the groups carried, the parameters
+    held at the parameter set's value, the nominal runs and the calibrated values used."""
+
+    json_indent = 1
+    json_strict = True
+
+    predictions: Propagation = entry(inline=True)
+    groups: tuple[PumpGroup, ...]
+    held_fixed: tuple[HeldParameter, ...]
+    stiction_film_h_m: float
+    nominal: dict[str, NominalRun]
+    calibrated_values: dict[str, float]
+    wall_time_s: float
+
+
+#: the class of each stage kind's main result file
+STAGE_RESULTS: dict[str, type[Record]] = {
+    "import": ImportStageResult,
+    "refractive": RefractiveStageResult,
+    "lts": LtsStageResult,
+    "cd": CdStageResult,
+    "contact": ContactStageResult,
+    "pump": PumpStageResult,
+}
