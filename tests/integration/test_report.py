@@ -51,6 +51,9 @@ def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
     rig = results["stages"]["contact_rig"]["data"]["experiments"][0]["rejected_samples"]
     assert {(r["channel"], r["reason"], r["count"]) for r in rig} >= {("cylinder_pressure", "outlier", 10)}
     assert "rig recording, rig_import" in results["summary"]
+    # two stages fit the delivery seat: each keeps its own line in the summary
+    for stage in ("contact_delivery", "contact_rig"):
+        assert results["summary"][f"delivery k_seat ({stage})"]["source"] == stage
     assert all(not s["cached"] for s in results["stages"].values())
     pump = results["stages"]["pump"]["data"]
     delivery = pump["conditions"]["baseline"]["predictions"]["delivery"]

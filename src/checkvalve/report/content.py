@@ -37,6 +37,9 @@ NEGLIGIBLE_FORCE_RATIO = 0.05
 def _summary(stages: Mapping) -> dict[str, dict[str, str]]:
     """The key numbers, formatted with their standard uncertainty, for the top of the page."""
     out: dict[str, dict[str, str]] = {}
+    # a valve fitted by several contact stages (the shipped LTS traces and the rig recording) is labelled
+    # with the stage, so that one does not hide the other
+    fitted = [st.data.fit.valve for st in stages.values() if st.kind == "contact" and st.ok and st.data is not None]
     for name, st in stages.items():
         d = st.data
         if not st.ok or d is None:
@@ -70,7 +73,7 @@ def _summary(stages: Mapping) -> dict[str, dict[str, str]]:
             total = d.scale_factor.stderr_with_scale if d.scale_factor else {}
             for n in d.fit.parameter_order:
                 p = d.fit.estimate(n)
-                label = f"{d.fit.valve} {n}"
+                label = f"{d.fit.valve} {n}" + (f" ({name})" if fitted.count(d.fit.valve) > 1 else "")
                 if p.identifiability == "identifiable":
                     u = total.get(n, p.stderr)
                     out[label] = {"value": f"{p.value:.5g} ± {u:.2g} {p.unit}", "source": name}
