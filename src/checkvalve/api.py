@@ -265,7 +265,7 @@ def fit_contact(
     checkvalve.errors.ParameterError
         An unknown valve or free parameter.
     """
-    from checkvalve.estimation.contact import ContactSettings, prepare_experiment
+    from checkvalve.estimation.contact import ContactSettings, prepare_experiments
     from checkvalve.estimation.contact import fit_contact as fit
 
     items = [traces] if isinstance(traces, str | Path | Traces) else list(traces)
@@ -279,13 +279,8 @@ def fit_contact(
             items, valve, free, _overlays(params), (), out, lts, scale_factor, settings, profiles, True, progress
         ).result
     pset = _parameters(params)
-    from checkvalve.estimation.lts_positions import lts_manifold
-
-    manifold = lts_manifold(lts, valve)
-    experiments = []
-    for i, item in enumerate(items):
-        read, where = _read(item, i)
-        experiments.append(prepare_experiment(read, valve, pset, settings, where, manifold, scale_factor))
+    read = [_read(item, i) for i, item in enumerate(items)]
+    experiments = prepare_experiments(read, valve, pset, settings, lts, scale_factor)
     return fit(experiments, pset, valve, tuple(free), settings, profiles=profiles, progress=progress)
 
 

@@ -266,8 +266,9 @@ def calibrate_contact(
         FREE_PARAMETERS,
         ContactSettings,
         fit_contact,
-        prepare_experiment,
+        prepare_experiments,
     )
+    from checkvalve.estimation.lts_positions import scale_factor_uncertainty
     from checkvalve.io.traces import read_traces
     from checkvalve.report.contact import contact_positions_figure, contact_residuals_figure, profiles_figure
     from checkvalve.report.figures import save_figure
@@ -275,17 +276,14 @@ def calibrate_contact(
     settings = settings or ContactSettings()
     free = tuple(free) if free else DEFAULT_FREE
     pset = load_parameters(overlays=overlays, sets=sets)
-    from checkvalve.estimation.lts_positions import lts_manifold, scale_factor_uncertainty
-
-    manifold = lts_manifold(lts, valve)
-    experiments = [
-        prepare_experiment(read_traces(p), valve, pset, settings, str(p), manifold, scale_factor) for p in trace_paths
-    ]
+    experiments = prepare_experiments(
+        [(read_traces(p), str(p)) for p in trace_paths], valve, pset, settings, lts, scale_factor
+    )
     result = fit_contact(experiments, pset, valve, free, settings, profiles=profiles, progress=progress)
     out = Path(out_dir) if out_dir is not None else Path("reports") / "contact" / valve
     stamp = _stamp()
     sensitivity = None
-    if manifold is not None and (u_scale := scale_factor_uncertainty(lts, valve)) is not None:
+    if lts is not None and (u_scale := scale_factor_uncertainty(lts, valve)) is not None:
         if progress:
             progress("scale-factor sensitivity: refitting with positions scaled by 1%")
         sensitivity = _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale)

@@ -66,7 +66,13 @@ in a local minimum (seen on the inlet valve, whose damping barely enters the dat
 restarted from that point and the profiles are recomputed (at most twice).
 """
 
-from checkvalve.estimation.contact.experiment import Experiment, Rejected, Window, prepare_experiment
+from checkvalve.estimation.contact.experiment import (
+    Experiment,
+    Rejected,
+    Window,
+    prepare_experiment,
+    prepare_experiments,
+)
 from checkvalve.estimation.contact.fit import fit_contact
 from checkvalve.estimation.contact.result import ContactFit, ParameterEstimate
 from checkvalve.estimation.contact.settings import (
@@ -90,6 +96,7 @@ __all__ = [
     "ParameterEstimate",
     "ContactFit",
     "prepare_experiment",
+    "prepare_experiments",
     "fit_contact",
     "noise_std",
 ]

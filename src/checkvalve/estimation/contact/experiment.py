@@ -7,6 +7,7 @@ Which samples are fitted (windows of firm contact) is explained in the package d
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,7 @@ from checkvalve.parameters import ParameterSet
 from checkvalve.physics.kinematics import circle_area
 from checkvalve.physics.valve import spring_force
 
-__all__ = ["Window", "Experiment", "Rejected", "prepare_experiment", "load_shape"]
+__all__ = ["Window", "Experiment", "Rejected", "prepare_experiment", "prepare_experiments", "load_shape"]
 
 _PRESSURE_SIGMA_FLOOR = 300.0  # Pa: the interpolation error of 10 kHz pressures near valve events
 _POSITION_SIGMA_FLOOR = 1e-7  # m
@@ -215,6 +216,48 @@ def _close_gaps(mask: np.ndarray, gap: int) -> np.ndarray:
         if 1 < b - a <= gap + 1:
             out[a:b] = True
     return out
+
+
+def prepare_experiments(
+    traces: Sequence[tuple[Traces, str]],
+    valve: str,
+    pset: ParameterSet,
+    settings: ContactSettings,
+    lts=None,
+    scale_factor: float | None = None,
+) -> list[Experiment]:
+    """:func:`prepare_experiment` for each ``(traces, where)``, LTS voltages converted through the ``valve``'s
+    manifold of the LTS file ``lts`` (a geometry TOML or an ``lts.json``; None: none).
+
+    Parameters
+    ----------
+    traces : sequence of (Traces, str)
+        The records and what messages call each (its file).
+    valve : str
+        ``"inlet"`` or ``"delivery"``.
+    pset : ParameterSet
+        The parameter set.
+    settings : ContactSettings
+        The fit's settings.
+    lts : str or pathlib.Path or None
+        The LTS file (:func:`checkvalve.estimation.lts_positions.lts_manifold`).
+    scale_factor : float or None
+        Eq. (41)'s scale factor [m/V] where there is no LTS file.
+
+    Returns
+    -------
+    list of Experiment
+        One per record, in order.
+
+    Raises
+    ------
+    DatasetError
+        A record the fit cannot use, or an LTS file without the valve's manifold.
+    """
+    from checkvalve.estimation.lts_positions import lts_manifold
+
+    manifold = lts_manifold(lts, valve)
+    return [prepare_experiment(t, valve, pset, settings, where, manifold, scale_factor) for t, where in traces]
 
 
 def prepare_experiment(
