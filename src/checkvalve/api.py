@@ -181,32 +181,20 @@ def fit_cd(
     """
     if isinstance(columns, Mapping):
         columns = ",".join(f"{ours}={theirs}" for ours, theirs in columns.items())
+    reading = {"drop_invalid": drop_invalid, "sheet": sheet, "drop_duplicates": drop_duplicates}
+    fitting = {"loss": loss, "starts": starts, "absolute_sigma": absolute_sigma}
     if out is not None:
         from checkvalve.workflow.stages import calibrate_cd
 
         if not isinstance(table, str | Path):
             raise ParameterError("fit_cd: out needs the table as a file (a DataFrame is not written anywhere)")
-        run = calibrate_cd(
-            table,
-            out,
-            overlays=_overlays(params),
-            columns=columns,
-            loss=loss,
-            starts=starts,
-            drop_invalid=drop_invalid,
-            absolute_sigma=absolute_sigma,
-            sheet=sheet,
-            drop_duplicates=drop_duplicates,
-            force=True,
-        )
+        run = calibrate_cd(table, out, overlays=_overlays(params), columns=columns, **reading, **fitting, force=True)
         return run.result
     from checkvalve.estimation.cd import fit_discharge_coefficient, load_bench_data
     from checkvalve.io.tables import parse_column_mapping
 
-    data = load_bench_data(
-        table, parse_column_mapping(columns), drop_invalid, sheet=sheet, drop_duplicates=drop_duplicates
-    )
-    return fit_discharge_coefficient(data, _parameters(params), loss=loss, starts=starts, absolute_sigma=absolute_sigma)
+    data = load_bench_data(table, parse_column_mapping(columns), **reading)
+    return fit_discharge_coefficient(data, _parameters(params), **fitting)
 
 
 def fit_contact(
@@ -413,3 +401,4 @@ def run_report(
     stages = run_recipes(load_recipes(recipes), None, ctx)
     files = write_report(stages, Path(recipes), ctx.out_root, f"checkvalve.run_report({str(recipes)!r}, {str(out)!r})")
     return next(Path(f) for f in files if Path(f).name == "index.html")
+

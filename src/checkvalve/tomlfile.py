@@ -45,11 +45,12 @@ def read_toml(path: str | Path, error: type[CheckvalveError] = DatasetError, wha
         raise error(f"{path}: not valid TOML ({exc})") from None
 
 
-def did_you_mean(key: str, valid: Iterable[str], *, show_valid: bool = False, limit: int = 30) -> str:
+def did_you_mean(key: str, valid: Iterable[str], *, show_valid: bool = False, limit: int = 30, matches: int = 1) -> str:
     """A hint for an unknown ``key``, to append to an error message.
 
     ``"; did you mean 'x'?"`` when one of ``valid`` is close to ``key``, else ``"; valid: a, b, c"``;
-    with ``show_valid`` both (``"; did you mean 'x'? valid: a, b, c"``). At most ``limit`` names are listed.
+    with ``show_valid`` both (``"; did you mean 'x'? valid: a, b, c"``). At most ``limit`` names are listed;
+    ``limit=0`` lists none (the hint is then empty where no name is close).
 
     Parameters
     ----------
@@ -61,15 +62,20 @@ def did_you_mean(key: str, valid: Iterable[str], *, show_valid: bool = False, li
         List the valid names also when a close match is found.
     limit : int, optional
         Largest number of valid names listed; the rest are counted.
+    matches : int, optional
+        Largest number of close names suggested (``"'x' or 'y'"``).
 
     Returns
     -------
     str
-        The hint, starting with ``"; "``; ``"; there are none"`` when ``valid`` is empty.
+        The hint, starting with ``"; "``; ``"; there are none"`` when ``valid`` is empty (and ``limit`` not 0).
     """
     names = list(valid)
+    close = difflib.get_close_matches(key, names, n=matches)
+    guess = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    if not limit or (close and not show_valid):
+        return guess
+    if not names:
+        return "; there are none"
     listing = ", ".join(names[:limit]) + (f", ... ({len(names)} in all)" if len(names) > limit else "")
-    close = difflib.get_close_matches(key, names, n=1)
-    if not close:
-        return f"; valid: {listing}" if names else "; there are none"
-    return f"; did you mean {close[0]!r}?" + (f" valid: {listing}" if show_valid else "")
+    return f"{guess} valid: {listing}" if close else f"; valid: {listing}"

@@ -24,7 +24,6 @@ value is a number (SI), a number and a unit (``"1.0 mm"``), ``true``/``false`` o
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import re
 import tomllib
 from collections.abc import Iterable, Mapping
@@ -121,10 +120,9 @@ def unknown_key_error(key: str, valid: Iterable[str], origin: str) -> ParameterE
 
     Parameters
     ----------
-    key : str
-        The dotted key that was given.
-    valid : iterable of str
-        The keys that would have been accepted.
+    key, valid
+        The dotted key given and the keys accepted, as :func:`checkvalve.tomlfile.did_you_mean` takes them
+        (the hint lists no keys: there are too many).
     origin : str
         Where the key came from (a file name, ``--set``, ``overlay``), named first in the message.
 
@@ -133,9 +131,7 @@ def unknown_key_error(key: str, valid: Iterable[str], origin: str) -> ParameterE
     ParameterError
         The error, to be raised by the caller.
     """
-    close = difflib.get_close_matches(key, list(valid), n=3, cutoff=0.6)
-    hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
-    return ParameterError(f"{origin}: unknown key {key!r}{hint}")
+    return ParameterError(f"{origin}: unknown key {key!r}{tomlfile.did_you_mean(key, valid, limit=0, matches=3)}")
 
 
 def apply_overlay(

@@ -178,21 +178,15 @@ def stop_contact_force(x, v, k_stop, c_stop, x_stop, law="kelvin_voigt"):
 
     Parameters
     ----------
-    x, v : float, numpy.ndarray or casadi.SX/MX/DM
-        Disc lift and velocity (module legend).
+    x, v, law
+        As :func:`seat_contact_force`.
     k_stop, c_stop, x_stop : float or casadi.SX/MX
         Stop stiffness and damping, and the position of the stop (module legend).
-    law : {"kelvin_voigt", "unilateral"}, optional
-        Contact law (see :data:`CONTACT_LAWS`).
 
     Returns
     -------
     float, numpy.ndarray or casadi.SX/MX/DM
-        Stop force [N], negative closing; not switched by contact (:func:`contact_force` does that).
-
-    References
-    ----------
-    Eq. (15) of the seed paper.
+        Stop force [N], negative closing; like the seat force, not switched by contact.
     """
     F = -k_stop * (x - x_stop) - c_stop * v  # Eq. (15), x > x_stop
     return bk.fmin(F, 0.0) if law == "unilateral" else F

@@ -98,7 +98,7 @@ def contact_residuals_figure(fit: ContactFit) -> Figure:
     ax.axhline(0, color="k", lw=0.8)
     ax.set_xlabel("crank angle [deg after TDC]")
     ax.set_ylabel("residual [um]")
-    ax.set_title(f"{fit.valve} valve: residuals, rms {fit.rms_residual * 1e6:.2f} um")
+    ax.set_title(f"{fit.valve} valve: residuals, rms {fit.record.rms_residual_um:.2f} um")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -57,6 +57,14 @@ def _summary(results: dict, stages: Mapping) -> str:
     return "".join(out)
 
 
+#: the columns of both optics tables that give an item's uncertainty: Eq. 31, the paper's, GUM and Monte Carlo
+_UNCERTAINTY_COLUMNS = [
+    ("Eq. 31 [%]", lambda k, m: num(m.u_eq31_percent, 3)),
+    ("paper Eq. 31 [%]", lambda k, m: num(m.paper.get("paper_u_eq31_percent"), 4)),
+    ("GUM u [%]", lambda k, m: num(m.u_gum_percent, 3)),
+    ("MC u [%]", lambda k, m: num(m.monte_carlo.std_percent, 3)),
+]
+
 #: the optics tables: (heading, field of the stage result holding the items, [(column, value of an item)], note)
 _OPTICS = {
     "refractive": (
@@ -66,10 +74,7 @@ _OPTICS = {
             ("material", lambda k, m: esc(k)),
             ("n", lambda k, m: num(m.n, 5)),
             ("paper n", lambda k, m: num(m.paper.get("paper_n"), 4)),
-            ("Eq. 31 [%]", lambda k, m: num(m.u_eq31_percent, 3)),
-            ("paper Eq. 31 [%]", lambda k, m: num(m.paper.get("paper_u_eq31_percent"), 4)),
-            ("GUM u [%]", lambda k, m: num(m.u_gum_percent, 3)),
-            ("MC u [%]", lambda k, m: num(m.monte_carlo.std_percent, 3)),
+            *_UNCERTAINTY_COLUMNS,
             ("MC 95 %", lambda k, m: "[{}, {}]".format(*(num(x, 5) for x in m.monte_carlo.ci95))),
             ("GUM validated (JCGM 101 §8)", lambda k, m: num(m.monte_carlo.gum_validated)),
         ],
@@ -82,10 +87,7 @@ _OPTICS = {
             ("manifold", lambda k, m: esc(k)),
             ("scale factor [mm/V]", lambda k, m: num(m.scale_factor_mm_per_v, 5)),
             ("paper [mm/V]", lambda k, m: num(m.paper.get("paper_scale_factor"), 4)),
-            ("Eq. 31 [%]", lambda k, m: num(m.u_eq31_percent, 3)),
-            ("paper Eq. 31 [%]", lambda k, m: num(m.paper.get("paper_u_eq31_percent"), 4)),
-            ("GUM u [%]", lambda k, m: num(m.u_gum_percent, 3)),
-            ("MC u [%]", lambda k, m: num(m.monte_carlo.std_percent, 3)),
+            *_UNCERTAINTY_COLUMNS,
             ("linearity [µm]", lambda k, m: num(m.linearity_um, 3)),
         ],
         "<p class='note'>The Monte Carlo standard uncertainty of each scale factor is what the contact fits and "

@@ -77,22 +77,17 @@ class SimulationResult(HtmlDisplay):
         return self.outputs[:, OUTPUT_NAMES.index(name)]
 
     def state(self, name: str) -> np.ndarray:
-        """One state along the periodic revolution, e.g. ``"x_delivery"``.
+        """One state along the periodic revolution, e.g. ``"x_delivery"``, as :meth:`output` gives an output.
 
         Parameters
         ----------
         name : str
-            One of :data:`~checkvalve.model.STATE_NAMES`.
+            One of :data:`~checkvalve.model.STATE_NAMES` (another raises ValueError, as in :meth:`output`).
 
         Returns
         -------
         numpy.ndarray
             The state on the metrics grid, shape (N+1,), SI.
-
-        Raises
-        ------
-        ValueError
-            If ``name`` is not a state.
         """
         return self.revolution.z[:, STATE_NAMES.index(name)]
 

@@ -12,7 +12,12 @@ from scipy import stats
 
 from checkvalve.errors import EstimationError, ParameterError
 from checkvalve.estimation.contact.experiment import Experiment
-from checkvalve.estimation.contact.result import ContactFit, estimate_from_profile
+from checkvalve.estimation.contact.result import (
+    ContactFit,
+    ContactFitRecord,
+    ExperimentRecord,
+    estimate_from_profile,
+)
 from checkvalve.estimation.contact.settings import (
     DEFAULT_FREE,
     FREE_PARAMETERS,
@@ -190,18 +195,23 @@ def fit_contact(
         fitted.append(full)
     rms = float(np.sqrt(np.mean((np.concatenate(measured_all) - np.concatenate(model_all)) ** 2)))
     return ContactFit(
-        valve=valve,
-        parameters=tuple(estimates),
+        ContactFitRecord(
+            valve=valve,
+            parameters=tuple(estimates),
+            correlation=tuple(tuple(row) for row in corr.tolist()),
+            parameter_order=tuple(p.name for p in estimates),
+            correlated_pairs=pairs,
+            rms_residual_um=rms * 1e6,
+            chi2_reduced=chi2_red,
+            success=True,
+            status=status,
+            iterations=iters,
+            n_samples=n_samples,
+            n_windows=sum(len(e.windows) for e in experiments),
+            wall_time_s=time.perf_counter() - t_start,
+            experiments=tuple(ExperimentRecord.of(e) for e in experiments),
+        ),
         correlation=corr,
-        correlated_pairs=pairs,
-        rms_residual=rms,
-        chi2_reduced=chi2_red,
-        success=True,
-        status=status,
-        iterations=iters,
-        n_samples=n_samples,
-        n_windows=sum(len(e.windows) for e in experiments),
-        wall_time=time.perf_counter() - t_start,
         experiments=tuple(experiments),
         fitted_positions=tuple(fitted),
         settings=settings,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from operator import attrgetter
 
 import numpy as np
 
@@ -72,6 +73,34 @@ class ExperimentRecord(Record):
     windows: tuple[WindowRecord, ...]
     rejected_samples: tuple[RejectedRecord, ...]
 
+    @classmethod
+    def of(cls, e: Experiment) -> ExperimentRecord:
+        """The record of a prepared trace file: lengths in um, pressures in kPa, no arrays of samples.
+
+        Parameters
+        ----------
+        e : Experiment
+            A trace file as :func:`~checkvalve.estimation.contact.prepare_experiment` prepares it.
+
+        Returns
+        -------
+        ExperimentRecord
+            Its speed, noise, windows of firm contact and the samples left out of the fit.
+        """
+        return cls(
+            source=e.source,
+            speed_rpm=e.crank.rpm,
+            crank_fit_residual_um=e.crank.residual_rms * 1e6,
+            revolutions=e.revolutions,
+            phase_averaged=e.averaged,
+            position_sigma_um=e.sigma_x * 1e6,
+            pressure_sigma_kpa=e.sigma_dP / 1e3,
+            windows=tuple(WindowRecord(w.start, w.stop, w.contact) for w in e.windows),
+            rejected_samples=tuple(
+                RejectedRecord(r.channel, r.reason, int(r.indices.size), tuple(map(tuple, r.runs))) for r in e.rejected
+            ),
+        )
+
 
 @dataclass(frozen=True)
 class ContactFitRecord(Record):
@@ -115,28 +144,35 @@ class ContactFitRecord(Record):
 
 @dataclass(frozen=True)
 class ContactFit(HtmlDisplay, Recorded):
-    """The result of :func:`fit_contact`; ``to_record()`` is what ``contact_fit.json`` keeps of it."""
+    """The result of :func:`fit_contact`: its ``record`` (what ``contact_fit.json`` keeps, ``to_record()``)
+    and what the file does not keep.
+
+    The record's ``valve``, ``parameters``, ``correlated_pairs``, ``chi2_reduced``, ``success``,
+    ``status``, ``iterations``, ``n_samples`` and ``n_windows`` read as attributes of the fit too, and
+    ``rms_residual`` [m] and ``wall_time`` [s] as its ``rms_residual_um`` and ``wall_time_s`` in SI;
+    ``correlation`` is the record's correlation matrix as an array.
+    """
 
     record_type = ContactFitRecord
 
-    valve: str
-    parameters: tuple[ParameterEstimate, ...]
+    record: ContactFitRecord
     correlation: np.ndarray
-    correlated_pairs: tuple[tuple[str, str, float], ...]
-    rms_residual: float  # m
-    chi2_reduced: float
-    success: bool
-    status: str
-    iterations: int
-    n_samples: int
-    n_windows: int
-    wall_time: float
     experiments: tuple[Experiment, ...]
     fitted_positions: tuple[np.ndarray, ...]  # per experiment: model position at the fitted samples, NaN elsewhere
     settings: ContactSettings = field(default_factory=ContactSettings)
 
+    @property
+    def rms_residual(self) -> float:
+        """Root mean square of the position residuals over the fitted samples [m]."""
+        return self.record.rms_residual_um / 1e6
+
+    @property
+    def wall_time(self) -> float:
+        """How long the fit took [s]."""
+        return self.record.wall_time_s
+
     def estimate(self, name: str) -> ParameterEstimate:
-        """The estimate of the free parameter ``name`` (as :meth:`ContactFitRecord.estimate`).
+        """The estimate of the free parameter ``name`` (:meth:`ContactFitRecord.estimate` of ``record``).
 
         Parameters
         ----------
@@ -153,7 +189,7 @@ class ContactFit(HtmlDisplay, Recorded):
         StopIteration
             No parameter of that name was fitted.
         """
-        return next(p for p in self.parameters if p.name == name)
+        return self.record.estimate(name)
 
     def summary(self) -> str:
         """The fit as a short table: files, windows, each parameter with its interval and verdict [SI]."""
@@ -187,45 +223,14 @@ class ContactFit(HtmlDisplay, Recorded):
             )
             if p.note:
                 out.append(f"  {'':10s}{p.note}")
-        out.append(f"\n  rms residual {self.rms_residual * 1e6:.2f} um, reduced chi-square {self.chi2_reduced:.3f}")
+        out.append(f"\n  rms residual {self.record.rms_residual_um:.2f} um, reduced chi-square {self.chi2_reduced:.3f}")
         for a, b, r in self.correlated_pairs:
             out.append(f"  strongly correlated: {a} and {b} ({r:+.3f})")
         return "\n".join(out)
 
     def to_record(self) -> ContactFitRecord:
         """The record ``contact_fit.json`` keeps: lengths in um, pressures in kPa, no arrays of samples."""
-        return ContactFitRecord(
-            valve=self.valve,
-            parameters=self.parameters,
-            correlation=tuple(tuple(row) for row in self.correlation.tolist()),
-            parameter_order=tuple(p.name for p in self.parameters),
-            correlated_pairs=self.correlated_pairs,
-            rms_residual_um=self.rms_residual * 1e6,
-            chi2_reduced=self.chi2_reduced,
-            success=self.success,
-            status=self.status,
-            iterations=self.iterations,
-            n_samples=self.n_samples,
-            n_windows=self.n_windows,
-            wall_time_s=self.wall_time,
-            experiments=tuple(
-                ExperimentRecord(
-                    source=e.source,
-                    speed_rpm=e.crank.rpm,
-                    crank_fit_residual_um=e.crank.residual_rms * 1e6,
-                    revolutions=e.revolutions,
-                    phase_averaged=e.averaged,
-                    position_sigma_um=e.sigma_x * 1e6,
-                    pressure_sigma_kpa=e.sigma_dP / 1e3,
-                    windows=tuple(WindowRecord(w.start, w.stop, w.contact) for w in e.windows),
-                    rejected_samples=tuple(
-                        RejectedRecord(r.channel, r.reason, int(r.indices.size), tuple(map(tuple, r.runs)))
-                        for r in e.rejected
-                    ),
-                )
-                for e in self.experiments
-            ),
-        )
+        return self.record
 
     def _display_table(self) -> DisplayTable:
         """The notebook's table (:class:`checkvalve.display.HtmlDisplay`): each parameter with its verdict."""
@@ -233,7 +238,7 @@ class ContactFit(HtmlDisplay, Recorded):
             self.summary().splitlines()[0],
             ("parameter", "value", "std. error", "95 % profile low", "95 % profile high", "verdict", "unit"),
             tuple((p.name, p.value, p.stderr, *p.ci95_profile, p.identifiability, p.unit) for p in self.parameters),
-            (f"rms residual {self.rms_residual * 1e6:.3g} um, reduced chi-square {self.chi2_reduced:.3g}",),
+            (f"rms residual {self.record.rms_residual_um:.3g} um, reduced chi-square {self.chi2_reduced:.3g}",),
         )
 
     plot = figure_method(
@@ -244,6 +249,22 @@ class ContactFit(HtmlDisplay, Recorded):
             "profiles": "profiles_figure",
         },
     )
+
+
+#: the fields of :class:`ContactFitRecord` that read as attributes of the :class:`ContactFit` holding it
+_RECORD_ATTRIBUTES = (
+    "valve",
+    "parameters",
+    "correlated_pairs",
+    "chi2_reduced",
+    "success",
+    "status",
+    "iterations",
+    "n_samples",
+    "n_windows",
+)
+for _name in _RECORD_ATTRIBUTES:
+    setattr(ContactFit, _name, property(attrgetter(f"record.{_name}"), doc=f"``record.{_name}``."))
 
 
 def estimate_from_profile(name, theta_j, var_j, profile, threshold, free=()) -> ParameterEstimate:
