@@ -166,20 +166,20 @@ def write_reference_stubs(app) -> None:
 
 
 class CliHelp(Directive):
-    """``.. cli-help:: SUBCOMMAND``: the ``calibrate SUBCOMMAND --help`` text, from the parser itself."""
+    """``.. cli-help:: SUBCOMMAND [SUB]``: the ``calibrate SUBCOMMAND [SUB] --help`` text, from the parser itself."""
 
     required_arguments = 0
     optional_arguments = 1
+    final_argument_whitespace = True
 
     def run(self):
         from checkvalve.cli.parser import build_parser
 
         parser = build_parser()
-        if self.arguments:
-            name = self.arguments[0]
+        for name in self.arguments[0].split() if self.arguments else ():
             subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
             if name not in subs.choices:
-                raise self.error(f"calibrate has no subcommand {name!r}")
+                raise self.error(f"{parser.prog} has no subcommand {name!r}")
             parser = subs.choices[name]
         text = parser.format_help()
         return [nodes.literal_block(text, text, language="text")]

@@ -24,6 +24,9 @@ SHIPPED_RECIPES = {
     "pump",
     "rig_import",
     "contact_rig",
+    "design_cd",
+    "design_contact_delivery",
+    "design_contact_inlet",
 }
 #: the paper and reference data beside the checkout (tests may read it in place, never copy it)
 SHARED = REPO.parent / "shared"

@@ -38,6 +38,8 @@ _API = (
     "import_recording",
     "propagate",
     "run_report",
+    "design_cd",
+    "design_contact",
 )
 
 __all__ = ["__version__", *_API]

@@ -39,6 +39,7 @@ from checkvalve.parameters import load_parameters as load_parameters
 if TYPE_CHECKING:
     import pandas as pd
 
+    from checkvalve.design.cd_result import CdDesign
     from checkvalve.estimation.cd import CdFit
     from checkvalve.estimation.contact import ContactFit
     from checkvalve.parameters import OperatingCondition
@@ -402,3 +403,73 @@ def run_report(
     files = write_report(stages, Path(recipes), ctx.out_root, f"checkvalve.run_report({str(recipes)!r}, {str(out)!r})")
     return next(Path(f) for f in files if Path(f).name == "index.html")
 
+
+def design_cd(
+    bench: str | Path | pd.DataFrame | None = None, params: Params = None, *, fit: CdFit | None = None, **options
+) -> CdDesign:
+    """What to run on the flow bench next (``calibrate design cd``): the optimal runs for Eq. 27 over the
+    Reynolds range the pump visits.
+
+    Parameters
+    ----------
+    bench : path or pandas.DataFrame, optional
+        Today's bench table (as :func:`fit_cd` reads it): its limits, its noise, the comparison; default
+        the data of ``fit``.
+    params : ParameterSet, path, sequence of paths or None, optional
+        The parameter set (the oil, the port, the pump whose Reynolds range counts).
+    fit : CdFit, optional
+        The current estimate (default: ``bench`` fitted by :func:`fit_cd`).
+    **options
+        The keywords of :func:`checkvalve.design.cd.design_cd` (SI): ``points``, ``criterion`` (``"I"``,
+        ``"D"``, ``"A"``), ``re_range`` ``(lo, hi)`` [-], ``openings`` ``(lo, hi, n)`` [m], ``flow_max``
+        [m^3/s], ``conditions``.
+
+    Returns
+    -------
+    CdDesign
+        The plan, its predicted precision against today's bench, ``plan_csv()``, ``summary()``, ``plot()``.
+
+    Raises
+    ------
+    checkvalve.errors.ParameterError
+        A bad option, or neither ``bench`` nor ``fit``.
+    checkvalve.errors.DatasetError
+        ``bench`` cannot be read (one line naming the file, the column and the row).
+    """
+    from checkvalve.design.cd import design_cd as plan
+
+    pset = _parameters(params)
+    if fit is None and bench is not None:
+        fit = fit_cd(bench, pset)
+    return plan(None if fit is None else fit.data, fit=fit, pset=pset, **options)
+
+
+def design_contact(valve: str, params: Params = None, *, fit: ContactFit | str | Path | None = None, **options):
+    """Which rig conditions, and how many revolutions, identify a valve's seat and stop (``calibrate design contact``).
+
+    Parameters
+    ----------
+    valve : str
+        ``"inlet"`` or ``"delivery"``.
+    params : ParameterSet, path, sequence of paths or None, optional
+        The parameter set the conditions are simulated with.
+    fit : ContactFit, path or None, optional
+        The current estimate and noise levels (a :func:`fit_contact` result or a ``contact_fit.json``).
+    **options
+        The keywords of :func:`checkvalve.design.contact.design_contact`: ``candidates`` (a TOML grid or
+        conditions), ``revolutions``, ``free``, ``target``, ``plausible_only``, ``progress``.
+
+    Returns
+    -------
+    checkvalve.design.contact_result.ContactDesign
+        The plan, the predicted errors and verdicts under it and under the paper's conditions, and per
+        contact the answer ("these conditions, this many revolutions" or "none in range, because ...").
+
+    Raises
+    ------
+    checkvalve.errors.ParameterError
+        A bad valve, free parameter, target, revolutions or candidate file.
+    """
+    from checkvalve.design.contact import design_contact as plan
+
+    return plan(valve, _parameters(params), fit, **options)

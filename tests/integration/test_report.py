@@ -29,7 +29,10 @@ def reduced_recipes(folder: Path) -> Path:
         text = text.replace("profiles = true", "profiles = false")
         text = text.replace('conditions = ["baseline", "high_pressure", "high_speed"]', 'conditions = ["baseline"]')
         text = text.replace("samples = 100", "samples = 6")
+        grid = folder.parent / "grid.toml"  # one rig condition for the design stages
+        text = text.replace('# candidates = "../datasets/conditions_grid.toml"', f'candidates = "{grid}"')
         (folder / p.name).write_text(text)
+    (folder.parent / "grid.toml").write_text('speed = ["900 rpm"]\nload_pressure_mean = ["4.655 MPa"]\n')
     return folder
 
 
@@ -72,9 +75,19 @@ def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
         "Pump predictions",
         "Force budget",
         "Uncertainty budgets",
+        "What to measure next",
         "Provenance",
     ):
         assert heading in page
+    # the design stages: the flow-bench plan lowers Cd's sd over the pump's range; the rig plan answers seat
+    # and stop of each valve (the delivery seat is identifiable at 900 rpm, no stop is in range)
+    bench = results["stages"]["design_cd"]["data"]
+    assert bench["sd_factor"] > 1.2 and sum(p["runs"] for p in bench["plan"]) == bench["n_runs"]
+    assert (out / "design_cd" / "plan.csv").is_file()
+    rig = results["stages"]["design_contact_delivery"]["data"]
+    answers = {name: c["answer"] for name, c in rig["contacts"].items()}
+    assert answers == {"seat": "plan", "stop": "none"}
+    assert "900 rpm, 4.655 MPa: 10" in page
     assert "http://" not in page and "https://" not in page  # self-contained
     assert page.count("data:image/png;base64,") == len([f for fs in results["figures"].values() for f in fs])
 
@@ -91,7 +104,7 @@ def test_a_second_run_comes_from_the_cache(report, capsys):
     path.write_text(path.read_text().replace("starts = 8", "starts = 4"))
     assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 0
     cached = {n: s["cached"] for n, s in json.loads((out / "results.json").read_text())["stages"].items()}
-    assert cached == {name: name not in ("cd", "pump") for name in SHIPPED_RECIPES}
+    assert cached == {name: name not in ("cd", "design_cd", "pump") for name in SHIPPED_RECIPES}
 
 
 def test_run_takes_one_recipe_and_its_inputs(report, tmp_path, capsys):
@@ -109,7 +122,7 @@ def test_a_failed_calibration_is_shown_as_failed_and_never_as_a_result(tmp_path,
     out = tmp_path / "reports"
     assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 1
     err = capsys.readouterr().err
-    assert "not every recipe succeeded: contact_delivery, pump" in err
+    assert "not every recipe succeeded: contact_delivery, design_contact_delivery, pump" in err
     results = json.loads((out / "results.json").read_text())
     assert results["status"] == "failed"
     st = results["stages"]["contact_delivery"]

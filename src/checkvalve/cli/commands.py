@@ -212,6 +212,47 @@ def _cmd_import(args) -> int:
     return 0
 
 
+def _cmd_design(args) -> int:
+    from checkvalve.workflow.design_stages import plan_cd, plan_contact
+
+    param_sets, condition_sets, solver_sets = _split_sets(args.set)
+    if condition_sets or solver_sets:
+        raise ParameterError(f"calibrate design {args.design} takes parameter keys only (no condition.* or solver.*)")
+    if args.design == "cd":
+        run = plan_cd(
+            args.bench,
+            args.out,
+            fit=args.fit,
+            overlays=args.params,
+            sets=param_sets,
+            points=args.points,
+            criterion=args.criterion,
+            re_range=args.re_range,
+            openings=args.openings,
+            flow_max=args.flow_max,
+            conditions=args.condition,
+            force=args.force,
+        )
+    else:
+        run = plan_contact(
+            args.valve,
+            args.out,
+            fit=args.fit,
+            candidates=args.candidates,
+            revolutions=args.revolutions,
+            free=[f.strip() for f in args.free.split(",")] if args.free else None,
+            target=args.target,
+            plausible_only=not args.all_candidates,
+            overlays=args.params,
+            sets=param_sets,
+            force=args.force,
+            progress=lambda m: print(f"  {m}", file=sys.stderr),
+        )
+    print(run.result.to_json() if args.json else run.result.summary())
+    print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
+    return 0
+
+
 def _cmd_params(args) -> int:
     from checkvalve.parameters import load_parameters, to_toml
 
@@ -313,6 +354,7 @@ COMMANDS = {
     "lts": _cmd_lts,
     "contact": _cmd_contact,
     "import": _cmd_import,
+    "design": _cmd_design,
     "params": _cmd_params,
     "conditions": _cmd_conditions,
     "run": _cmd_run,

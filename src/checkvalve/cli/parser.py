@@ -162,6 +162,65 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("--out", required=True, metavar="TRACE.h5", help="the trace file to write")
     imp.add_argument("--force", action="store_true", help="replace an existing output file")
 
+    des = sub.add_parser(
+        "design",
+        help="what to measure next: optimal experiments for the Cd correlation or the contact fit (cvxpy)",
+    )
+    design = des.add_subparsers(dest="design", required=True, parser_class=_Parser)
+    dcd = design.add_parser(
+        "cd",
+        help="flow-bench runs that best determine Cd over the Reynolds range the pump visits",
+        description="Candidates are (opening, flow) pairs within the bench's limits; each run's Fisher "
+        "information comes from Eq. 27 at the current estimate and the bench's noise model. Writes cd_design.json, "
+        "plan.csv (the runs to make, in order) and design_cd.png.",
+    )
+    dcd.add_argument("bench", nargs="?", metavar="BENCH.csv", help="the current flow-bench table (its limits, noise)")
+    dcd.add_argument("--fit", metavar="cd_fit.json", help="the current estimate (default: fit BENCH.csv, or Eq. 28)")
+    dcd.add_argument("--points", type=int, metavar="N", help="runs to plan (default: as many as the bench has)")
+    dcd.add_argument(
+        "--criterion",
+        choices=("I", "D", "A"),
+        default="I",
+        help="I: mean variance of Cd over the pump's Reynolds range (default); D: log det; A: trace",
+    )
+    dcd.add_argument("--re-range", metavar="LO:HI", help="Reynolds range to predict (default: the pump's, simulated)")
+    dcd.add_argument("--openings", metavar="LO:HI:N", help="candidate openings [mm] (default: the bench's, 8 levels)")
+    dcd.add_argument(
+        "--flow-max", type=float, metavar="Q", help="the largest flow the bench can run [L/min] (default: its data's)"
+    )
+    dcd.add_argument(
+        "--condition",
+        action="append",
+        metavar="NAME",
+        help="operating condition whose Reynolds range counts (repeatable; default all three)",
+    )
+    parameter_options(dcd)
+    dcd.add_argument("--out", metavar="DIR", help="output folder (default reports/design/cd/)")
+    dcd.add_argument("--force", action="store_true", help="overwrite existing result files")
+    dcd.add_argument("--json", action="store_true", help="print cd_design.json instead of the table")
+    dct = design.add_parser(
+        "contact",
+        help="rig conditions and revolutions that make the seat and stop parameters identifiable",
+        description="Candidates are operating conditions (speed, load, charge pressure); each revolution's "
+        "Fisher information comes from the contact fit's own transcription at the cyclic steady state of that "
+        "condition. Writes contact_design.json.",
+    )
+    dct.add_argument("--valve", required=True, choices=VALVES)
+    dct.add_argument("--fit", metavar="contact_fit.json", help="the current estimate (default: the parameter set)")
+    dct.add_argument("--candidates", metavar="FILE.toml", help="a grid of conditions (default: around Table 5)")
+    dct.add_argument("--revolutions", type=int, default=10, metavar="N", help="revolutions to plan (default 10)")
+    dct.add_argument("--free", metavar="NAME,...", help="parameters to determine (default k_seat,c_seat,k_stop,c_stop)")
+    dct.add_argument("--target", metavar="NAME", help="A-optimal for this parameter (default: D-optimal for all)")
+    dct.add_argument(
+        "--all-candidates",
+        action="store_true",
+        help="also plan conditions whose (Cd A)_vo is outside Table 1's plausible range (default: shown, not planned)",
+    )
+    parameter_options(dct)
+    dct.add_argument("--out", metavar="DIR", help="output folder (default reports/design/contact/<valve>/)")
+    dct.add_argument("--force", action="store_true", help="overwrite existing result files")
+    dct.add_argument("--json", action="store_true", help="print contact_design.json instead of the table")
+
     par = sub.add_parser("params", help="print the resolved parameter set (Table 1 plus overlays) as TOML")
     parameter_options(par)
 

@@ -73,6 +73,7 @@ __all__ = [
     "fit_discharge_coefficient",
     "CD_PARAMETER_NAMES",
     "eq28_coefficients",
+    "cd_standard_deviation",
 ]
 
 CD_PARAMETER_NAMES = ("Cd_inf", "A", "B", "C")
@@ -102,6 +103,28 @@ def eq28_coefficients() -> tuple[float, float, float, float]:
 def wu_model(Re, p):
     """Eq. (27) with ``p = (Cd_inf, A, B, C)``: the model whose covariance is reported."""
     return wu_discharge_coefficient(Re, p[0], p[1], p[2], p[3])
+
+
+def cd_standard_deviation(Re, p, covariance) -> np.ndarray:
+    """Standard deviation of Eq. (27) at ``Re`` from the covariance of ``p = (Cd_inf, A, B, C)`` (delta method).
+
+    Parameters
+    ----------
+    Re : array_like
+        Reynolds numbers [-].
+    p : array_like
+        The coefficients ``(Cd_inf, A, B, C)`` [-].
+    covariance : array_like
+        Their covariance, shape (4, 4) [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``sqrt(J C J^T)`` per Reynolds number [-], the shape of ``Re``.
+    """
+    Re = np.asarray(Re, dtype=float)
+    J = _wu_jacobian(Re.ravel(), p)
+    return np.sqrt(np.einsum("ji,ik,jk->j", J, np.asarray(covariance), J)).reshape(Re.shape)
 
 
 def _wu_log(Re, q):

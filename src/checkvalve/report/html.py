@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+from checkvalve.report.html_design import design_section
 from checkvalve.report.html_pump import budgets_section, force_budget_section, predictions_section
 from checkvalve.report.markup import esc, figures, num, status, table
 
@@ -264,6 +265,7 @@ def render_page(results: dict, stages: Mapping, root: str | Path) -> str:
             ("pump", "Predictions"),
             ("forces", "Forces"),
             ("budgets", "Budgets"),
+            *((("design", "Next"),) if any(s.kind.startswith("design_") for s in stages.values()) else ()),
             ("provenance", "Provenance"),
         )
     )
@@ -277,6 +279,7 @@ def render_page(results: dict, stages: Mapping, root: str | Path) -> str:
             predictions_section(results, stages, root),
             force_budget_section(results),
             budgets_section(stages),
+            design_section(results, stages, root),
             _provenance(results, stages),
         ]
     )

@@ -3,10 +3,13 @@
 A recipe is ``calibration/<name>.toml``; its name is the file stem, and other recipes refer to its
 result by that name. Layout::
 
-    [recipe]   kind = "import" | "refractive" | "lts" | "cd" | "contact" | "pump", description = "..."
+    [recipe]   kind = "import" | "refractive" | "lts" | "cd" | "contact" | "design_cd" | "design_contact"
+               | "pump", description = "..."
     [inputs]   files (paths relative to the recipe's folder) and earlier results (recipe names)
     [fit]      free parameters, bounds, fit options        (cd, contact)
     [options]  method options (seed, Monte Carlo trials, profiles, ...)
+    [design]   points, criterion, conditions, flow_max [L/min]  (design_cd)
+               valve, revolutions, free, target                 (design_contact)
     [predictions]  conditions, samples, seed               (pump)
 
 The keys each kind takes are in :data:`KINDS`; an unknown key, a missing file, an unknown free
@@ -89,6 +92,24 @@ KINDS: dict[str, dict[str, tuple[str, bool, tuple[str, ...]]]] = {
         "options.mask_invalid": ("bool", False, ()),
         "options.keep_outliers": ("bool", False, ()),
     },
+    "design_cd": {
+        "inputs.data": (_FILE, True, ()),
+        "inputs.fit_from": (_RESULT, False, ("cd",)),
+        "inputs.params": (_FILES, False, ()),
+        "design.points": ("int", False, ()),
+        "design.criterion": ("str", False, ()),
+        "design.conditions": ("list", False, ()),
+        "design.flow_max": ("float", False, ()),
+    },
+    "design_contact": {
+        "inputs.fit_from": (_RESULT, False, ("contact",)),
+        "inputs.candidates": (_FILE, False, ()),
+        "inputs.params": (_FILES, False, ()),
+        "design.valve": ("str", True, ()),
+        "design.revolutions": ("int", False, ()),
+        "design.free": ("list", False, ()),
+        "design.target": ("str", False, ()),
+    },
     "pump": {
         "inputs.calibrations": (_RESULTS, True, ("cd", "contact")),
         "inputs.params": (_FILES, False, ()),
@@ -99,6 +120,7 @@ KINDS: dict[str, dict[str, tuple[str, bool, tuple[str, ...]]]] = {
 }
 _CHECKS = {
     "int": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    "float": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
     "str": lambda v: isinstance(v, str),
     "bool": lambda v: isinstance(v, bool),
     "list": lambda v: isinstance(v, list),
@@ -110,6 +132,7 @@ _CHECKS = {
 }
 _EXPECTED = {
     "int": "an integer",
+    "float": "a number",
     "str": "a string",
     "bool": "true or false",
     "list": "a list",
@@ -328,6 +351,21 @@ def _check_values(recipe: Recipe) -> None:
             lo, hi = (_bound(recipe, key, v, FREE_PARAMETERS[name].unit) for v in pair)
             if not lo < hi or (FREE_PARAMETERS[name].scale == "log" and lo <= 0):
                 raise recipe.error(key, f"expected 0 < lower < upper for a parameter fitted in log space, not {pair!r}")
+    elif recipe.kind == "design_cd":
+        from checkvalve.design.optimal import CRITERIA
+        from checkvalve.parameters import condition_names
+
+        _choice(recipe, "design.criterion", get("design.criterion", "I"), CRITERIA)
+        for c in get("design.conditions", []):
+            _choice(recipe, "design.conditions", c, condition_names())
+    elif recipe.kind == "design_contact":
+        from checkvalve.estimation.contact import FREE_PARAMETERS
+
+        _choice(recipe, "design.valve", get("design.valve"), VALVES)
+        for name in get("design.free", []):
+            _choice(recipe, "design.free", name, FREE_PARAMETERS)
+        if get("design.target") is not None:
+            _choice(recipe, "design.target", get("design.target"), get("design.free", list(FREE_PARAMETERS)))
     elif recipe.kind == "pump":
         from checkvalve.parameters import condition_names
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from checkvalve.design.cd_result import CdDesignRecord
+from checkvalve.design.contact_result import ContactDesign
 from checkvalve.estimation.cd_result import CdFitRecord
 from checkvalve.estimation.contact.result import ContactFitRecord
 from checkvalve.estimation.optics_result import LtsRecord, RefractiveRecord
@@ -323,5 +325,7 @@ STAGE_RESULTS: dict[str, type[Record]] = {
     "lts": LtsStageResult,
     "cd": CdStageResult,
     "contact": ContactStageResult,
+    "design_cd": CdDesignRecord,
+    "design_contact": ContactDesign,
     "pump": PumpStageResult,
 }

@@ -42,6 +42,8 @@ RESULT_FILE = {
     "lts": "lts.json",
     "cd": "cd_fit.json",
     "contact": "contact_fit.json",
+    "design_cd": "cd_design.json",
+    "design_contact": "contact_design.json",
     "pump": "pump.json",
 }
 
@@ -227,12 +229,51 @@ def _run_pump(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunC
     return run.files, True, ""
 
 
+def _run_design_cd(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
+    from checkvalve.workflow.design_stages import plan_cd
+
+    src = r.get("inputs.fit_from")
+    run = plan_cd(
+        r.file("inputs.data"),
+        out,
+        fit=inputs[src].out_dir / RESULT_FILE["cd"] if src else None,
+        overlays=r.files.get("inputs.params", ()),
+        points=r.get("design.points"),
+        criterion=r.get("design.criterion", "I"),
+        flow_max=r.get("design.flow_max"),
+        conditions=r.get("design.conditions"),
+        force=True,
+    )
+    return run.files, True, ""
+
+
+def _run_design_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
+    from checkvalve.workflow.design_stages import plan_contact
+
+    src = r.get("inputs.fit_from")
+    run = plan_contact(
+        r.get("design.valve"),
+        out,
+        fit=inputs[src].out_dir / RESULT_FILE["contact"] if src else None,
+        candidates=r.file("inputs.candidates") if r.get("inputs.candidates") else None,
+        revolutions=r.get("design.revolutions", 10),
+        free=r.get("design.free"),
+        target=r.get("design.target"),
+        overlays=r.files.get("inputs.params", ()),
+        force=True,
+        progress=lambda m: ctx.say(f"{r.name}: {m}"),
+    )
+    return run.files, True, ""
+
+
 _RUNNERS = {
     "import": _run_import,
     "refractive": _run_refractive,
     "lts": _run_lts,
     "cd": _run_cd,
     "contact": _run_contact,
+    "design_cd": _run_design_cd,
+    "design_contact": _run_design_contact,
     "pump": _run_pump,
 }
 
