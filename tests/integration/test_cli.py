@@ -133,7 +133,8 @@ def test_report_records_the_argv_main_was_given(capsys, tmp_path, monkeypatch):
     recipes = tmp_path / "calibration"
     recipes.mkdir()
     text = (REPO / "calibration" / "refractive.toml").read_text()
-    (recipes / "refractive.toml").write_text(text.replace('"../datasets/', f'"{REPO}/datasets/'))
+    text = text.replace('"../datasets/', f'"{REPO}/datasets/').replace("[inputs]", "[inputs]\nallow_outside = true")
+    (recipes / "refractive.toml").write_text(text)
     argv = ["report", "--recipes", str(recipes), "--out", str(tmp_path / "reports")]
     monkeypatch.setattr("sys.argv", ["calibrate", "something", "else"])  # not what the report ran with
     code, _, err = run(capsys, *argv)

@@ -17,10 +17,14 @@ from tests.conftest import REPO, SHIPPED_RECIPES
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+#: the copied recipes read the shipped datasets from the checkout, outside their project
+_OUTSIDE = "[inputs]\nallow_outside = true"
+
+
 def reduced_recipes(folder: Path) -> Path:
     folder.mkdir(parents=True)
     for p in (REPO / "calibration").glob("*.toml"):
-        text = p.read_text().replace('"../datasets/', f'"{REPO}/datasets/')
+        text = p.read_text().replace('"../datasets/', f'"{REPO}/datasets/').replace("[inputs]", _OUTSIDE)
         text = text.replace(
             f'traces = ["{REPO}/datasets/lts_baseline.h5", "{REPO}/datasets/lts_high_pressure.h5", '
             f'"{REPO}/datasets/lts_high_speed.h5"]',

@@ -5,7 +5,8 @@ result by that name. Layout::
 
     [recipe]   kind = "import" | "refractive" | "lts" | "cd" | "contact" | "design_cd" | "design_contact"
                | "pump", description = "..."
-    [inputs]   files (paths relative to the recipe's folder) and earlier results (recipe names)
+    [inputs]   files (paths relative to the recipe's folder, inside the folder above it unless
+               ``allow_outside = true``) and earlier results (recipe names)
     [fit]      free parameters, bounds, fit options        (cd, contact)
     [options]  method options (seed, Monte Carlo trials, profiles, ...)
     [design]   points, criterion, conditions, flow_max [L/min]  (design_cd)
@@ -22,6 +23,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import json
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -47,6 +49,10 @@ __all__ = [
 
 # what a key holds; "file"/"files" are paths, "result"/"results" are recipe names
 _FILE, _FILES, _RESULT, _RESULTS = "file", "files", "result", "results"
+#: a recipe's name (its file stem): it names the recipe's result folder
+_NAME = re.compile(r"[A-Za-z0-9_-]+")
+#: every kind may read files from outside the project when the recipe says so
+_OUTSIDE = {"inputs.allow_outside": ("bool", False, ())}
 
 #: per kind: section.key -> (what it is, required, the kinds an earlier result must have)
 KINDS: dict[str, dict[str, tuple[str, bool, tuple[str, ...]]]] = {
@@ -254,6 +260,11 @@ def load_recipe(path: str | Path) -> Recipe:
         valve, phases, bounds, conditions, loss, sample counts).
     """
     path = Path(path)
+    if not _NAME.fullmatch(path.stem):
+        raise ParameterError(
+            f"{path}: a recipe's file name (without .toml) names its result folder: letters, digits, '_' and "
+            f"'-' only, not {path.stem!r}"
+        )
     doc = tomlfile.read_toml(path, ParameterError, "recipe")
     head = doc.get("recipe")
     if not isinstance(head, dict) or "kind" not in head:
@@ -261,7 +272,7 @@ def load_recipe(path: str | Path) -> Recipe:
     kind = head["kind"]
     if kind not in KINDS:
         raise ParameterError(f"{path}: recipe.kind: unknown kind {kind!r} (one of {', '.join(KINDS)})")
-    spec = KINDS[kind]
+    spec = KINDS[kind] | _OUTSIDE
     flat = _flat(doc)
     for key, value in flat.items():
         if key not in spec:
@@ -275,12 +286,19 @@ def load_recipe(path: str | Path) -> Recipe:
         if required and key not in flat:
             raise ParameterError(f"{path}: {key}: missing (required for a {kind!r} recipe)")
     files, needs = {}, {}
+    home = path.parent.resolve().parent  # the project: the recipes folder and what lies beside it
+    outside = flat.get("inputs.allow_outside", False)
     for key, value in flat.items():
         what = spec[key][0]
         if what in (_FILE, _FILES):
             paths = []
             for item in [value] if what == _FILE else value:
                 p = (path.parent / item).resolve()
+                if not outside and not p.is_relative_to(home):
+                    raise ParameterError(
+                        f"{path}: {key}: {item!r} lies outside {home} (the recipes folder's parent); "
+                        "set inputs.allow_outside = true to read it (the path is then recorded)"
+                    )
                 if not p.is_file():
                     raise ParameterError(f"{path}: {key}: no such file {item!r} (looked for {p})")
                 paths.append(p)

@@ -19,7 +19,8 @@ def recipes(tmp_path):
     folder = tmp_path / "calibration"
     folder.mkdir()
     for p in SHIPPED.glob("*.toml"):
-        (folder / p.name).write_text(p.read_text().replace('"../datasets/', f'"{REPO}/datasets/'))
+        text = p.read_text().replace('"../datasets/', f'"{REPO}/datasets/')
+        (folder / p.name).write_text(text.replace("[inputs]", "[inputs]\nallow_outside = true  # the shipped datasets"))
     return folder
 
 
@@ -118,3 +119,31 @@ def test_a_missing_folder_or_an_empty_one_is_an_error(tmp_path):
         load_recipes(tmp_path / "nowhere")
     with pytest.raises(ParameterError, match=r"no recipes \(\*\.toml\)"):
         load_recipes(tmp_path)
+
+
+@pytest.mark.parametrize("stem", ["..", "...", "a b", "cd.v2", "ü"])
+def test_a_recipe_name_is_a_plain_identifier(tmp_path, stem):
+    """The name is the result folder: '..toml' would write into --out itself and '...toml' above it."""
+    path = tmp_path / f"{stem}.toml"
+    shutil.copy(SHIPPED / "refractive.toml", path)
+    with pytest.raises(ParameterError, match="letters, digits, '_' and '-' only"):
+        load_recipe(path)
+
+
+def test_dataset_paths_stay_in_the_project_unless_the_recipe_allows_more(tmp_path):
+    project = tmp_path / "project"
+    (project / "calibration").mkdir(parents=True)
+    (project / "datasets").mkdir()
+    shutil.copy(REPO / "datasets" / "cd_runs.csv", project / "datasets" / "cd_runs.csv")
+    secret = tmp_path / "secret.csv"
+    secret.write_text("opening [mm],flow_rate [L/min],pressure_drop [kPa]\nTOP-SECRET,1,1\n")
+    path = project / "calibration" / "cd.toml"
+    path.write_text('[recipe]\nkind = "cd"\n[inputs]\ndata = "../datasets/cd_runs.csv"\n')
+    assert load_recipe(path).file("inputs.data") == (project / "datasets" / "cd_runs.csv").resolve()
+    path.write_text('[recipe]\nkind = "cd"\n[inputs]\ndata = "../../secret.csv"\n')
+    with pytest.raises(ParameterError, match=r"inputs\.data: '\.\./\.\./secret\.csv' lies outside") as err:
+        load_recipe(path)
+    assert "TOP-SECRET" not in str(err.value) and "allow_outside = true" in str(err.value)
+    path.write_text('[recipe]\nkind = "cd"\n[inputs]\ndata = "../../secret.csv"\nallow_outside = true\n')
+    recipe = load_recipe(path)
+    assert recipe.input_files["inputs.data"][0]["path"] == str(secret.resolve())  # recorded in the provenance
