@@ -256,3 +256,15 @@ def test_simulation_confirms_the_predicted_errors_and_factor(design, bench, pset
     wrong = design_cd(bench, pset=pset, re_range=(1.0, 8.0))
     wrong_factor = realised["current"] / _realised_sd(_fits(*_plan_layout(wrong), pset), re)
     assert not passes(wrong_factor), wrong_factor
+
+
+def test_runs_below_the_bench_cover_the_low_reynolds_numbers_the_pump_passes(bench, pset, pump):
+    """Today's bench starts at Re 2.8 while ~10 % of the valves' open time is below it: a lower flow limit
+    lets the plan go there, and its largest sd of Cd over the pump's range falls."""
+    low = float(np.min(bench.flow_rate)) / 10
+    d = design_cd(bench, pset=pset, reynolds=pump, flow_min=low)
+    assert np.min(d.candidate_flow) == pytest.approx(low)
+    planned = d.candidate_reynolds[d.exact.counts > 0]
+    assert np.min(planned) < np.min(d.bench_reynolds)
+    today = design_cd(bench, pset=pset, reynolds=pump)
+    assert np.max(d.cd_sd(pump.points)) < 0.8 * np.max(today.cd_sd(pump.points))

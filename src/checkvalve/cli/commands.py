@@ -230,6 +230,7 @@ def _cmd_design(args) -> int:
             re_range=args.re_range,
             openings=args.openings,
             flow_max=args.flow_max,
+            flow_min=args.flow_min,
             conditions=args.condition,
             force=args.force,
         )

@@ -189,6 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--flow-max", type=float, metavar="Q", help="the largest flow the bench can run [L/min] (default: its data's)"
     )
     dcd.add_argument(
+        "--flow-min", type=float, metavar="Q", help="the smallest flow the meter reads [L/min] (default: its data's)"
+    )
+    dcd.add_argument(
         "--condition",
         action="append",
         metavar="NAME",

@@ -8,7 +8,7 @@ Reynolds numbers the pump's valves actually see?
    its 0.5 and 99.5 % points bound the range and ``J`` quantiles of it are the points where the
    I-criterion averages the prediction variance. ``--re-range LO:HI`` replaces it by a log-uniform grid.
 2. **Candidates**: openings (default: the bench's lowest to highest opening, 8 levels, linear) times
-   flows (a geometric grid of 24 from the bench's lowest flow to ``flow_max``, default its highest).
+   flows (a geometric grid of 24 from ``flow_min`` to ``flow_max``, default the bench's lowest and highest).
    A candidate whose predicted pressure drop ``rho/2 (Q / (Cd A_o))^2`` (Eqs. 22, 25) exceeds the
    bench's highest by more than 10 % (the differential transducer's range) is left out and counted.
    At one flow all openings share ``g`` (below), so their information differs by the factor
@@ -117,7 +117,12 @@ def parse_range(text: str, option: str, count: bool = False) -> tuple:
     return lo, hi, n
 
 
-def cd_design_options(re_range: str | None = None, openings: str | None = None, flow_max: float | None = None) -> dict:
+def cd_design_options(
+    re_range: str | None = None,
+    openings: str | None = None,
+    flow_max: float | None = None,
+    flow_min: float | None = None,
+) -> dict:
     """The keyword arguments of :func:`design_cd` from the command line's options (mm, L/min -> SI).
 
     Parameters
@@ -128,16 +133,19 @@ def cd_design_options(re_range: str | None = None, openings: str | None = None, 
         ``--openings LO:HI:N`` in mm.
     flow_max : float or None, optional
         ``--flow-max Q`` in L/min.
+    flow_min : float or None, optional
+        ``--flow-min Q`` in L/min.
 
     Returns
     -------
     dict
-        ``re_range`` (tuple [-]), ``openings`` (``(lo, hi, n)`` in m) and ``flow_max`` [m^3/s], the ones given.
+        ``re_range`` (tuple [-]), ``openings`` (``(lo, hi, n)`` in m), ``flow_max`` and ``flow_min``
+        [m^3/s], the ones given.
 
     Raises
     ------
     checkvalve.errors.ParameterError
-        A malformed range (:func:`parse_range`), or a non-positive ``flow_max``.
+        A malformed range (:func:`parse_range`), or a non-positive ``flow_max`` or ``flow_min``.
     """
     out: dict = {}
     if re_range is not None:
@@ -145,10 +153,11 @@ def cd_design_options(re_range: str | None = None, openings: str | None = None, 
     if openings is not None:
         lo, hi, n = parse_range(openings, "--openings", count=True)
         out["openings"] = (lo * 1e-3, hi * 1e-3, n)
-    if flow_max is not None:
-        if not (np.isfinite(flow_max) and flow_max > 0):
-            raise ParameterError(f"--flow-max: expected a positive flow in L/min, not {flow_max}")
-        out["flow_max"] = float(flow_max) / _LPM
+    for key, value in (("flow_max", flow_max), ("flow_min", flow_min)):
+        if value is not None:
+            if not (np.isfinite(value) and value > 0):
+                raise ParameterError(f"--{key.replace('_', '-')}: expected a positive flow in L/min, not {value}")
+            out[key] = float(value) / _LPM
     return out
 
 
@@ -211,13 +220,13 @@ def _check_points(points, bench: BenchData) -> int:
     return int(n)
 
 
-def _candidate_grid(bench, openings, flow_max, flow_levels):
-    q_lo, q_hi = float(np.min(bench.flow_rate)), float(np.max(bench.flow_rate))
+def _candidate_grid(bench, openings, flow_min, flow_max, flow_levels):
+    q_lo = float(np.min(bench.flow_rate)) if flow_min is None else float(flow_min)
     if flow_max is None:
-        flow_max = q_hi
+        flow_max = float(np.max(bench.flow_rate))
     if not (np.isfinite(flow_max) and flow_max > q_lo):
         raise ParameterError(
-            f"--flow-max: expected a flow above the bench's lowest, {q_lo * _LPM:.4g} L/min, "
+            f"--flow-max: expected a flow above the lowest candidate flow, {q_lo * _LPM:.4g} L/min, "
             f"not {flow_max * _LPM:.4g} L/min"
         )
     if openings is None:
@@ -240,6 +249,7 @@ def design_cd(
     re_range: tuple[float, float] | None = None,
     openings: tuple[float, float, int] | None = None,
     flow_max: float | None = None,
+    flow_min: float | None = None,
     conditions: Sequence[str] | None = None,
     reynolds: PumpReynolds | None = None,
     flow_levels: int = 24,
@@ -268,6 +278,10 @@ def design_cd(
         ``(lo [m], hi [m], levels)`` of the candidate openings (``--openings``, linear).
     flow_max : float or None, optional
         Highest candidate flow [m^3/s] (``--flow-max``; default the bench's highest).
+    flow_min : float or None, optional
+        Lowest candidate flow [m^3/s] (``--flow-min``: what the flow meter still reads; default the
+        bench's lowest). The pump passes through Reynolds numbers below today's bench while its valves open
+        and close; only runs at lower flows can cover them.
     conditions : sequence of str or None, optional
         The operating conditions whose range counts (default all).
     reynolds : PumpReynolds or None, optional
@@ -305,7 +319,7 @@ def design_cd(
         rng = reynolds_grid(*re_range, evaluation_points)
     else:
         rng = reynolds or pump_reynolds(pset, conditions, points=evaluation_points)
-    xs, qs = _candidate_grid(bench, openings, flow_max, flow_levels)
+    xs, qs = _candidate_grid(bench, openings, flow_min, flow_max, flow_levels)
     X, Q = (a.ravel() for a in np.meshgrid(xs, qs, indexing="ij"))
     re = reynolds_number(Q, rho, mu, d_port)  # Eq. (26)
     cd = wu_model(re, p)

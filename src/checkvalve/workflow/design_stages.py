@@ -43,6 +43,7 @@ def plan_cd(
     re_range: str | None = None,
     openings: str | None = None,
     flow_max: float | None = None,
+    flow_min: float | None = None,
     conditions: Sequence[str] | None = None,
     force: bool = False,
 ) -> CalibrationRun:
@@ -67,8 +68,8 @@ def plan_cd(
         ``"LO:HI"``: the Reynolds range to predict [-] (default: the pump's, simulated).
     openings : str or None, optional
         ``"LO:HI:N"``: the candidate openings [mm].
-    flow_max : float or None, optional
-        The bench's largest flow [L/min] (default: its data's).
+    flow_max, flow_min : float or None, optional
+        The bench's largest flow and the smallest its meter reads [L/min] (default: its data's).
     conditions : sequence of str or None, optional
         The operating conditions whose Reynolds range counts (default all).
 
@@ -91,7 +92,7 @@ def plan_cd(
     from checkvalve.estimation.cd import fit_discharge_coefficient, load_bench_data
     from checkvalve.workflow.results import CdStageResult
 
-    options = cd_design_options(re_range, openings, flow_max)  # the options first: no work on a bad one
+    options = cd_design_options(re_range, openings, flow_max, flow_min)  # the options first: no work on a bad one
     pset = load_parameters(overlays=overlays, sets=sets)
     data = load_bench_data(bench) if bench is not None else None
     if fit is not None:

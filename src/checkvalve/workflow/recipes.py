@@ -9,7 +9,7 @@ result by that name. Layout::
                ``allow_outside = true``) and earlier results (recipe names)
     [fit]      free parameters, bounds, fit options        (cd, contact)
     [options]  method options (seed, Monte Carlo trials, profiles, ...)
-    [design]   points, criterion, conditions, flow_max [L/min]  (design_cd)
+    [design]   points, criterion, conditions, flow_max, flow_min [L/min]  (design_cd)
                valve, revolutions, free, target                 (design_contact)
     [predictions]  conditions, samples, seed               (pump)
 
@@ -106,6 +106,7 @@ KINDS: dict[str, dict[str, tuple[str, bool, tuple[str, ...]]]] = {
         "design.criterion": ("str", False, ()),
         "design.conditions": ("list", False, ()),
         "design.flow_max": ("float", False, ()),
+        "design.flow_min": ("float", False, ()),
     },
     "design_contact": {
         "inputs.fit_from": (_RESULT, False, ("contact",)),
