@@ -241,6 +241,7 @@ def _run_design_cd(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx:
         points=r.get("design.points"),
         criterion=r.get("design.criterion", "I"),
         flow_max=r.get("design.flow_max"),
+        flow_min=r.get("design.flow_min"),
         conditions=r.get("design.conditions"),
         force=True,
     )
@@ -278,7 +279,6 @@ _RUNNERS = {
 }
 
 
-        flow_min=r.get("design.flow_min"),
 # ----------------------------------------------------------------------------------------------
 # running
 # ----------------------------------------------------------------------------------------------
