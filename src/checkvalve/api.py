@@ -393,14 +393,20 @@ def run_report(
     checkvalve.errors.CheckvalveError
         Bad input of a recipe (a one-line error naming it).
     """
-    from checkvalve.report.content import write_report
+    from checkvalve.io.lock import folder_lock
+    from checkvalve.io.ownership import claim_files
+    from checkvalve.report.content import REPORT_FILES, write_report
     from checkvalve.workflow import RunContext, load_recipes, run_recipes
 
     if samples is not None and samples < 2:
         raise ParameterError(f"samples must be at least 2, not {samples}")
-    ctx = RunContext(out_root=Path(out), samples=samples, workers=workers, force=force, progress=progress)
-    stages = run_recipes(load_recipes(recipes), None, ctx)
-    files = write_report(stages, Path(recipes), ctx.out_root, f"checkvalve.run_report({str(recipes)!r}, {str(out)!r})")
+    command = f"checkvalve.run_report({str(recipes)!r}, {str(out)!r})"
+    ctx = RunContext(Path(out), samples, workers=workers, force=force, progress=progress, command=command)
+    recipes_found = load_recipes(recipes)
+    with folder_lock(ctx.out_root, say=progress):  # as calibrate report: one run per folder, waiting its turn
+        claim_files(ctx.out_root, REPORT_FILES, command, force=force)
+        stages = run_recipes(recipes_found, None, ctx)
+        files = write_report(stages, Path(recipes), ctx.out_root, command)
     return next(Path(f) for f in files if Path(f).name == "index.html")
 
 

@@ -24,7 +24,13 @@ def test_calibrate_cd_writes_the_results(capsys, tmp_path):
     code, text, err = run(capsys, "cd", SHIPPED, "--out", out)
     assert code == 0, err
     assert "Cd_inf" in text and "opening dependence" in text and "valid for Re" in text
-    assert sorted(p.name for p in out.iterdir()) == ["cd_fit.json", "cd_fit.png", "cd_overlay.toml", "cd_residuals.png"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        ".checkvalve.json",
+        "cd_fit.json",
+        "cd_fit.png",
+        "cd_overlay.toml",
+        "cd_residuals.png",
+    ]
     d = json.loads((out / "cd_fit.json").read_text())
     assert set(d["parameters"]) == {"Cd_inf", "A", "B", "C"}
     assert {"value", "stderr", "ci95"} == set(d["parameters"]["B"])

@@ -35,6 +35,7 @@ def test_contact_writes_results_and_an_overlay(capsys, tmp_path, trace_file):
     assert "profile k_seat" in err  # progress while the profiles run
     names = sorted(p.name for p in out.iterdir())
     assert names == [
+        ".checkvalve.json",
         "contact_fit.json",
         "contact_overlay.toml",
         "contact_positions.png",

@@ -31,7 +31,7 @@ def planned(tmp_path_factory):
 def test_design_cd_writes_the_design_the_plan_and_the_figure(planned):
     code, out = planned
     assert code == 0
-    assert sorted(p.name for p in out.iterdir()) == ["cd_design.json", "design_cd.png", "plan.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [".checkvalve.json", "cd_design.json", "design_cd.png", "plan.csv"]
     d = json.loads((out / "cd_design.json").read_text())
     assert d["criterion"] == "I" and d["n_runs"] == 30 and d["status"] == "optimal"
     assert sum(p["runs"] for p in d["plan"]) == 30
@@ -110,7 +110,7 @@ def test_design_contact_answers_seat_and_stop(capsys, tmp_path):
         "--out", out,
     )  # fmt: skip
     assert code == 0, err
-    assert sorted(p.name for p in out.iterdir()) == ["contact_design.json", "design_contact.png"]
+    assert sorted(p.name for p in out.iterdir()) == [".checkvalve.json", "contact_design.json", "design_contact.png"]
     d = json.loads((out / "contact_design.json").read_text())
     assert d["plan"] == {"900 rpm, 4.655 MPa": 4}
     answers = {name: c["answer"] for name, c in d["contacts"].items()}

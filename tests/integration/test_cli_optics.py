@@ -52,7 +52,12 @@ def test_refractive_then_lts_with_the_measured_indices(capsys, tmp_path):
     ):
         assert key in lts["inlet"]
     assert lts["inlet"]["scale_factor_mm_per_v"] == pytest.approx(3.751, rel=5e-4)
-    assert sorted(p.name for p in (tmp_path / "lts").iterdir()) == ["lts.json", "lts_budget.png", "lts_calibration.png"]
+    assert sorted(p.name for p in (tmp_path / "lts").iterdir()) == [
+        ".checkvalve.json",
+        "lts.json",
+        "lts_budget.png",
+        "lts_calibration.png",
+    ]
 
 
 def test_convert_voltages_to_positions(capsys, tmp_path):

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 from collections.abc import Sequence
 
 from checkvalve.cli.parser import MAX_REVOLUTIONS
 from checkvalve.errors import ParameterError
+from checkvalve.schemas import dumps
 
 __all__ = ["COMMANDS"]
 
@@ -67,7 +67,7 @@ def _cmd_simulate(args) -> int:
             if len(results) == 1
             else {"conditions": {r.condition.name: r.to_dict() for r in results}}
         )
-        print(json.dumps(payload, indent=2))
+        print(dumps(payload))
     else:
         print("\n\n".join(r.summary() for r in results))
     if not converged:
@@ -310,16 +310,19 @@ def _print_stages(stages) -> None:
 
 
 def _cmd_run(args) -> int:
+    from dataclasses import replace
     from pathlib import Path
 
+    from checkvalve.io.lock import folder_lock
     from checkvalve.workflow import load_recipes, run_recipes
 
     path = Path(args.recipe)
     if not path.is_file():
         raise ParameterError(f"{path}: no such recipe")
-    ctx = _workflow_context(args)
+    ctx = replace(_workflow_context(args), command="calibrate run")
     recipes = load_recipes(path.parent)
-    stages = run_recipes(recipes, [path.stem], ctx, strict_upstream=True)
+    with folder_lock(ctx.out_root, wait=not args.no_wait, say=ctx.say):
+        stages = run_recipes(recipes, [path.stem], ctx, strict_upstream=True)
     _print_stages(stages)
     target = stages[path.stem]
     print(f"results in {target.out_dir}", file=sys.stderr)
@@ -328,16 +331,21 @@ def _cmd_run(args) -> int:
 
 def _cmd_report(args) -> int:
     import time
+    from dataclasses import replace
     from pathlib import Path
 
-    from checkvalve.report.content import write_report
+    from checkvalve.io.lock import folder_lock
+    from checkvalve.io.ownership import claim_files
+    from checkvalve.report.content import REPORT_FILES, write_report
     from checkvalve.workflow import load_recipes, run_recipes
 
     t0 = time.perf_counter()
-    ctx = _workflow_context(args)
+    ctx = replace(_workflow_context(args), command="calibrate report")
     recipes = load_recipes(args.recipes)
-    stages = run_recipes(recipes, None, ctx)
-    files = write_report(stages, Path(args.recipes), ctx.out_root, " ".join(["calibrate", *args.argv]))
+    with folder_lock(ctx.out_root, wait=not args.no_wait, say=ctx.say):
+        claim_files(ctx.out_root, REPORT_FILES, ctx.command, force=args.force)
+        stages = run_recipes(recipes, None, ctx)
+        files = write_report(stages, Path(args.recipes), ctx.out_root, " ".join(["calibrate", *args.argv]))
     _print_stages(stages)
     bad = [s.name for s in stages.values() if not s.ok]
     print(f"wrote {', '.join(str(f) for f in files)} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)

@@ -240,7 +240,17 @@ def build_parser() -> argparse.ArgumentParser:
             help="run the Monte Carlo solves on a Dask cluster (tcp://HOST:PORT) instead of local processes",
         )
         p.add_argument("--workers", type=int, metavar="N", help="local processes (default: one per core)")
-        p.add_argument("--force", action="store_true", help="ignore the cache: run every recipe again")
+        p.add_argument(
+            "--force",
+            action="store_true",
+            help="ignore the cache: run every recipe again (and replace an index.html / results.json in --out that "
+            "checkvalve did not write)",
+        )
+        p.add_argument(
+            "--no-wait",
+            action="store_true",
+            help="if another run holds --out, stop at once (exit 2, naming its PID) instead of waiting for it",
+        )
 
     run = sub.add_parser(
         "run", help="run one calibration recipe (and the recipes it needs, from the cache where unchanged)"

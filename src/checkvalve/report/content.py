@@ -12,7 +12,10 @@ import numpy as np
 from checkvalve import __version__
 from checkvalve.io.output import json_safe, utc_now, write_files
 
-__all__ = ["NEGLIGIBLE_FORCE_RATIO", "versions", "build_results", "write_report"]
+__all__ = ["NEGLIGIBLE_FORCE_RATIO", "REPORT_FILES", "versions", "build_results", "write_report"]
+
+#: the files the report writes into its output folder (beside the recipes' folders), in this order
+REPORT_FILES = ("results.json", "index.html")
 
 
 def versions() -> dict[str, str]:
@@ -182,10 +185,6 @@ def write_report(stages: Mapping, recipes_dir: Path, out_root: Path, command: st
     results = build_results(stages, recipes_dir, command)
     page = render_page(results, stages, out_root)
     root = out_root
-    return write_files(
-        {
-            root / "results.json": lambda p: p.write_text(json.dumps(results, indent=1)),
-            root / "index.html": lambda p: p.write_text(page, encoding="utf-8"),
-        },
-        overwrite=True,
-    )
+    writers = {"results.json": lambda p: p.write_text(json.dumps(results, indent=1)),
+               "index.html": lambda p: p.write_text(page, encoding="utf-8")}  # fmt: skip
+    return write_files({root / name: writers[name] for name in REPORT_FILES}, overwrite=True)

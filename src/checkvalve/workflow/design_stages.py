@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from checkvalve.errors import DatasetError
-from checkvalve.io.output import write_files
+from checkvalve.io.ownership import check_result_folder, write_result_set
 from checkvalve.parameters import load_parameters
 from checkvalve.workflow.stages import CalibrationRun
 
@@ -93,6 +93,8 @@ def plan_cd(
     from checkvalve.workflow.results import CdStageResult
 
     options = cd_design_options(re_range, openings, flow_max, flow_min)  # the options first: no work on a bad one
+    out = Path(out_dir) if out_dir is not None else Path("reports") / "design" / "cd"
+    check_result_folder(out, "calibrate design cd", force)
     pset = load_parameters(overlays=overlays, sets=sets)
     data = load_bench_data(bench) if bench is not None else None
     if fit is not None:
@@ -104,8 +106,7 @@ def plan_cd(
     result = design_cd(
         data, fit=estimate, pset=pset, points=points, criterion=criterion, conditions=conditions, **options
     )
-    out = Path(out_dir) if out_dir is not None else Path("reports") / "design" / "cd"
-    files = write_files({out / name: w for name, w in design_files(result).items()}, overwrite=force)
+    files = write_result_set(out, design_files(result), "calibrate design cd", force)
     return CalibrationRun(result=result, out_dir=out, files=tuple(files))
 
 
@@ -170,6 +171,8 @@ def plan_contact(
     from checkvalve.estimation.contact.settings import DEFAULT_FREE
     from checkvalve.workflow.results import ContactStageResult
 
+    out = Path(out_dir) if out_dir is not None else Path("reports") / "design" / "contact" / valve
+    check_result_folder(out, "calibrate design contact", force)
     pset = load_parameters(overlays=overlays, sets=sets)
     estimate = _read_result(fit, ContactStageResult, "contact fit (contact_fit.json)").fit if fit else None
     result = design_contact(
@@ -183,6 +186,5 @@ def plan_contact(
         plausible_only=plausible_only,
         progress=progress,
     )
-    out = Path(out_dir) if out_dir is not None else Path("reports") / "design" / "contact" / valve
-    files = write_files({out / name: w for name, w in design_files(result).items()}, overwrite=force)
+    files = write_result_set(out, design_files(result), "calibrate design contact", force)
     return CalibrationRun(result=result, out_dir=out, files=tuple(files))

@@ -3,12 +3,21 @@
 Both give a ``concurrent.futures``-style executor (``submit`` returning futures), so the code that
 uses it does not know which it has. The numbers do not depend on the choice: every task is a pure
 function of its arguments (see :mod:`checkvalve.prediction`).
+
+A local worker ends when the process that started it dies, even by ``kill -9``: on Linux the kernel
+sends it SIGKILL (``prctl(PR_SET_PDEATHSIG)``); elsewhere a watchdog thread in the worker sees its
+parent change and exits. No worker outlives a killed ``calibrate report`` to write into its folders.
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -17,6 +26,8 @@ from checkvalve.errors import ParameterError
 __all__ = ["open_executor", "check_scheduler"]
 
 _CONNECT_TIMEOUT_S = 10
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_WATCHDOG_PERIOD_S = 0.5  # how often a worker without PR_SET_PDEATHSIG looks at its parent
 
 
 def check_scheduler(scheduler: str) -> None:
@@ -80,14 +91,44 @@ def open_executor(scheduler: str | None = None, workers: int | None = None) -> I
 
     n = workers or os.cpu_count() or 1
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=n, mp_context=context, initializer=_quiet_stdout) as pool:
+    with ProcessPoolExecutor(
+        max_workers=n, mp_context=context, initializer=_start_worker, initargs=(os.getpid(),)
+    ) as pool:
         yield pool
 
 
-def _quiet_stdout() -> None:
-    """In a local worker: standard output to /dev/null. CasADi prints a failed integrator's inputs
-    there (pages of numbers); the failure itself comes back as the task's result or exception, and
-    progress goes to standard error."""
+def _start_worker(parent: int) -> None:
+    """In a local worker: end with the ``parent`` process (:func:`_end_with_parent`), and standard output to
+    /dev/null. CasADi prints a failed integrator's inputs there (pages of numbers); the failure itself
+    comes back as the task's result or exception, and progress goes to standard error."""
+    _end_with_parent(parent)
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
     os.close(devnull)
+
+
+def _end_with_parent(parent: int) -> None:
+    """Make this process end when ``parent`` dies: SIGKILL from the kernel on Linux, else a watchdog
+    thread; and end now if the parent is already gone (it died before the request was made)."""
+    if not _kernel_kills_orphan():
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True, name="parent-watchdog").start()
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _kernel_kills_orphan() -> bool:
+    """Ask Linux for SIGKILL when the parent dies (``prctl(PR_SET_PDEATHSIG, SIGKILL)``); False elsewhere
+    or if the call fails."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit the process as soon as its parent is no longer ``parent`` (it died; the orphan was adopted)."""
+    while os.getppid() == parent:
+        time.sleep(_WATCHDOG_PERIOD_S)
+    os._exit(1)

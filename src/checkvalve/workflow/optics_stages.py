@@ -12,7 +12,8 @@ from pathlib import Path
 
 from checkvalve import __version__
 from checkvalve.choices import VALVES
-from checkvalve.io.output import file_sha256, write_files
+from checkvalve.io.output import file_sha256
+from checkvalve.io.ownership import check_result_folder, write_result_set
 from checkvalve.workflow import results as res
 from checkvalve.workflow.stages import _stamp
 
@@ -84,18 +85,17 @@ def calibrate_refractive(
 
     path = Path(toml_path)
     out = Path(out_dir) if out_dir is not None else Path("reports") / "refractive" / path.stem
+    check_result_folder(out, "calibrate refractive", force)
     results = calibrate_refractive_indices(load_refractive_experiment(path), trials, seed)
     payload = res.RefractiveStageResult(
         {r.sample.name: r.to_record() for r in results}, _provenance(path, trials, seed)
     )
     budgets = {r.sample.name: [r.eq31, r.gum, r.monte_carlo] for r in results}
-    files = write_files(
-        {
-            out / "refractive.json": lambda p: p.write_text(payload.to_json()),
-            out / "refractive_budget.png": lambda p: plot_budgets(budgets, p, "Refractive index: uncertainty budget"),
-        },
-        overwrite=force,
-    )
+    writers = {
+        "refractive.json": lambda p: p.write_text(payload.to_json()),
+        "refractive_budget.png": lambda p: plot_budgets(budgets, p, "Refractive index: uncertainty budget"),
+    }
+    files = write_result_set(out, writers, "calibrate refractive", force)
     return OpticsRun(results, out, tuple(files), payload)
 
 
@@ -142,6 +142,7 @@ def calibrate_lts_geometry(
 
     path = Path(toml_path)
     out = Path(out_dir) if out_dir is not None else Path("reports") / "lts" / path.stem
+    check_result_folder(out, "calibrate lts", force)
     manifolds, x_act = load_lts_geometry(path, indices)
     converted = _converted_traces(convert, manifolds) if convert is not None else None
     results = calibrate_lts(manifolds, x_act, trials, seed)
@@ -150,16 +151,15 @@ def calibrate_lts_geometry(
     )
     budgets = {r.manifold.name: [r.eq31, r.gum, r.monte_carlo] for r in results}
     writers = {
-        out / "lts.json": lambda p: p.write_text(payload.to_json()),
-        out / "lts_calibration.png": lambda p: plot_lts_calibration(results, p),
-        out / "lts_budget.png": lambda p: plot_budgets(budgets, p, "LTS actual scale factor: uncertainty budget"),
+        "lts.json": lambda p: p.write_text(payload.to_json()),
+        "lts_calibration.png": lambda p: plot_lts_calibration(results, p),
+        "lts_budget.png": lambda p: plot_budgets(budgets, p, "LTS actual scale factor: uncertainty budget"),
     }
     if converted is not None:
         from checkvalve.io.traces import write_traces
 
-        target = out / f"{Path(convert).stem}_positions.h5"
-        writers[target] = lambda p: write_traces(p, converted, overwrite=True)
-    files = write_files(writers, overwrite=force)
+        writers[f"{Path(convert).stem}_positions.h5"] = lambda p: write_traces(p, converted, overwrite=True)
+    files = write_result_set(out, writers, "calibrate lts", force)
     return OpticsRun(results, out, tuple(files), payload)
 
 

@@ -3,6 +3,11 @@
 ``run_recipes`` is what ``calibrate run`` and ``calibrate report`` call. Each recipe writes into
 ``<out>/<recipe name>/``: the files of its calibration (the same functions as the single-purpose
 subcommands) and ``stage.json``, the record of the run (status, hash, files, timing, provenance).
+A recipe runs in ``<out>/<recipe name>/.partial/``; only when it is done do its files replace its earlier
+run's as a whole (:func:`_install`), listed first in the folder's owner record (:mod:`checkvalve.io.ownership`).
+A run killed at any point leaves the earlier complete result, or files that the record lists and no
+``stage.json``: the next run removes them and runs the recipe again. Nothing else in the folder (a
+standalone command's subfolder such as ``reports/cd/cd_runs/``, a file no record lists) is touched.
 A recipe whose hash (recipe text, input files' bytes, the hashes of the results it reads, the code
 version, and the command-line options that change numbers) matches its record is not run again.
 
@@ -13,6 +18,7 @@ NaN, a bad key) is not a status: it stops the run with a one-line error naming t
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import shutil
@@ -23,8 +29,16 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from checkvalve import __version__
-from checkvalve.errors import CheckvalveError, DatasetError, OutputExistsError, ParameterError
-from checkvalve.io.output import utc_now
+from checkvalve.errors import CheckvalveError, DatasetError, ParameterError
+from checkvalve.io.output import leftover_temporaries, utc_now
+from checkvalve.io.ownership import (
+    OWNER_FILE,
+    STAGE_RECORD,
+    OwnerRecord,
+    check_result_folder,
+    write_owner,
+    write_result_set,
+)
 from checkvalve.schemas import Record, entry
 from checkvalve.workflow.recipes import Recipe, contact_bounds, content_hash, dependency_order
 from checkvalve.workflow.results import STAGE_RESULTS, FileRef
@@ -34,7 +48,9 @@ __all__ = ["StageResult", "RunContext", "RESULT_FILE", "run_recipes", "require_t
 
 log = logging.getLogger(__name__)
 
-_RECORD = "stage.json"
+_RECORD = STAGE_RECORD
+#: the subfolder of a recipe's folder where it runs, before its files take their names
+_PARTIAL = ".partial"
 #: the main result file of each kind, inside the recipe's folder
 RESULT_FILE = {
     "import": "import.json",
@@ -94,6 +110,7 @@ class RunContext:
     workers: int | None = None
     force: bool = False  # ignore the cache
     progress: Callable[[str], None] | None = None
+    command: str = "checkvalve.workflow.run_recipes"  # who writes, for the folders' owner records
 
     def say(self, message: str) -> None:
         """Report progress: to ``progress`` if set, and to the module's logger at INFO level.
@@ -124,14 +141,34 @@ def _main_result(out: Path, kind: str) -> Record | None:
     return STAGE_RESULTS[kind].from_json(path.read_text()) if path.is_file() else None
 
 
-def _clear(out: Path) -> None:
-    """Remove an earlier run's files of this recipe: its folder belongs to the cache, but only a folder
-    that holds a stage record (or nothing) is taken for one."""
-    if not out.exists():
-        return
-    if not out.is_dir() or (any(out.iterdir()) and not (out / _RECORD).is_file()):
-        raise OutputExistsError(f"{out}: exists and is not a checkvalve result folder (no {_RECORD}); not touching it")
-    shutil.rmtree(out)
+def _prepare(out: Path, name: str, ctx: RunContext) -> None:
+    """Before recipe ``name`` runs into ``out/.partial/``: check that ``out`` is the recipe's folder or nobody's,
+    take over an old folder's ``stage.json`` list (from before the owner records), and remove what a killed
+    run left (``.partial/``, temporary files of the recipe's files)."""
+    earlier = check_result_folder(out, ctx.command, True, stage=name)
+    if not earlier and (out / _RECORD).is_file():
+        try:
+            legacy = StageResult.from_json((out / _RECORD).read_text()).files
+        except (OSError, DatasetError):
+            legacy = ()
+        earlier = {*legacy, _RECORD}
+        write_owner(out, OwnerRecord(ctx.command, tuple(sorted(earlier)), stage=name))
+    shutil.rmtree(out / _PARTIAL, ignore_errors=True)
+    for f in {*earlier, OWNER_FILE, _RECORD}:
+        for tmp in leftover_temporaries(out / f):
+            tmp.unlink()
+
+
+def _install(stage: StageResult, ctx: RunContext) -> None:
+    """Put a recipe's new files (from ``.partial/``) and its ``stage.json`` in place of its earlier run's, as a
+    whole (:func:`checkvalve.io.ownership.write_result_set`). The earlier ``stage.json`` goes first: until the
+    new one is in place the folder is an unfinished run, which the next run redoes, never a cached mixture."""
+    out = stage.out_dir
+    (out / _RECORD).unlink(missing_ok=True)
+    writers = {name: functools.partial(os.replace, out / _PARTIAL / name) for name in stage.files}
+    writers[_RECORD] = lambda p: p.write_text(stage.to_json())
+    write_result_set(out, writers, ctx.command, force=True, stage=stage.name)
+    shutil.rmtree(out / _PARTIAL, ignore_errors=True)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -300,15 +337,21 @@ def print_progress(message: str) -> None:
 
 
 def _execute(recipe: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
-    """Run one recipe: (files, ok, message, wall time). Bad input raises, naming the recipe."""
+    """Run one recipe into ``out`` (its ``.partial/`` folder): (files, ok, message, wall time). Bad input
+    raises, naming the recipe, and leaves no file."""
     t0 = time.perf_counter()
     try:
         files, ok, message = _RUNNERS[recipe.kind](recipe, out, inputs, ctx)
     except CheckvalveError as exc:
         if exc.exit_code == 2:  # bad input: stop, naming the recipe
+            shutil.rmtree(out, ignore_errors=True)
             raise type(exc)(f"{recipe.path}: {exc}") from None
         files, ok, message = (), False, str(exc)
     return tuple(Path(f).name for f in files), ok, message, time.perf_counter() - t0
+
+
+def _partial(recipe: Recipe, ctx: RunContext) -> Path:
+    return ctx.out_root / recipe.name / _PARTIAL
 
 
 def _execute_all(recipes: Sequence[Recipe], ctx: RunContext, done: Mapping[str, StageResult]) -> list[tuple]:
@@ -319,17 +362,17 @@ def _execute_all(recipes: Sequence[Recipe], ctx: RunContext, done: Mapping[str, 
     side_by_side = [r for r in recipes if r.kind != "pump"]
     n = min(len(side_by_side), ctx.workers or os.cpu_count() or 1)
     if n < 2:
-        return [_execute(r, ctx.out_root / r.name, i, ctx) for r, i in zip(recipes, inputs, strict=True)]
+        return [_execute(r, _partial(r, ctx), i, ctx) for r, i in zip(recipes, inputs, strict=True)]
     from checkvalve.workflow.executors import open_executor
 
     child = replace(ctx, progress=print_progress if ctx.progress else None)
     with open_executor(workers=n) as pool:
         futures = [
-            pool.submit(_execute, r, ctx.out_root / r.name, i, child) if r.kind != "pump" else None
+            pool.submit(_execute, r, _partial(r, ctx), i, child) if r.kind != "pump" else None
             for r, i in zip(recipes, inputs, strict=True)
         ]
         return [
-            f.result() if f is not None else _execute(r, ctx.out_root / r.name, i, ctx)
+            f.result() if f is not None else _execute(r, _partial(r, ctx), i, ctx)
             for f, r, i in zip(futures, recipes, inputs, strict=True)
         ]
 
@@ -371,7 +414,8 @@ def run_recipes(
     DatasetError
         If a recipe's data file cannot be read as its kind expects (named likewise).
     OutputExistsError
-        If a recipe's output folder exists and is not a checkvalve result folder.
+        If a recipe's output folder is a file, or holds another command's results (its owner record), or a
+        file that a recipe would write and that no record lists as the recipe's.
     """
     ctx = ctx or RunContext()
     done: dict[str, StageResult] = {}
@@ -400,7 +444,7 @@ def run_recipes(
                 done[name] = cached
                 ctx.say(f"{name}: {cached.status} (cached, inputs unchanged; {cached.wall_time_s:.1f} s when it ran)")
                 continue
-            _clear(out)
+            _prepare(out, name, ctx)
             ctx.say(f"{name}: running ({r.kind})")
             to_run.append((r, digest))
         outcomes = _execute_all([r for r, _ in to_run], ctx, done)
@@ -418,8 +462,7 @@ def run_recipes(
                 created=utc_now(),
                 inputs={k: tuple(FileRef(**f) for f in fs) for k, fs in r.input_files.items()},
             )
-            out.mkdir(parents=True, exist_ok=True)
-            (out / _RECORD).write_text(stage.to_json())
+            _install(stage, ctx)
             done[r.name] = replace(stage, data=_main_result(out, r.kind))
             ctx.say(f"{r.name}: {stage.status} in {wall:.1f} s" + (f" ({message})" if message else ""))
     return done

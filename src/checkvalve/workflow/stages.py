@@ -10,10 +10,12 @@ names the ones it takes and refers here.
 
 out_dir : str or Path or None
     The output folder, created if needed; ``None`` (where allowed) for the function's default under
-    ``reports/``.
+    ``reports/``. It holds the command's owner record (:mod:`checkvalve.io.ownership`); a folder that
+    another command or a recipe owns is an :class:`OutputExistsError`, raised before any work.
 force : bool
-    Replace existing result files; without it an existing file is an :class:`OutputExistsError`,
-    raised before anything is written.
+    Replace the command's earlier result set in the folder, as a whole; without it an earlier result is
+    an :class:`OutputExistsError`, raised before any work. A file that no owner record lists is never
+    replaced.
 overlays : sequence of str or Path
     Parameter-set overlay TOML files applied, in order, over the packaged parameter set.
 sets : sequence of str
@@ -38,6 +40,7 @@ from pathlib import Path
 from checkvalve import __version__
 from checkvalve.estimation.cd import fit_discharge_coefficient, load_bench_data
 from checkvalve.io.output import file_sha256, write_files
+from checkvalve.io.ownership import check_result_folder, write_result_set
 from checkvalve.io.tables import parse_column_mapping
 from checkvalve.parameters import load_parameters, overlay_toml
 from checkvalve.workflow import results as res
@@ -173,6 +176,7 @@ def calibrate_cd(
 
     csv_path = Path(csv_path)
     out = Path(out_dir) if out_dir is not None else Path("reports") / "cd" / csv_path.stem
+    check_result_folder(out, "calibrate cd", force)
     pset = load_parameters(overlays=overlays, sets=sets)
     data = load_bench_data(
         csv_path, parse_column_mapping(columns), drop_invalid, sheet=sheet, drop_duplicates=drop_duplicates
@@ -181,9 +185,9 @@ def calibrate_cd(
     stamp = _stamp()
     payload = res.CdStageResult(result.to_record(), res.CdProvenance(__version__, stamp, loss, starts))
     writers = {
-        out / "cd_fit.json": lambda p: p.write_text(payload.to_json()),
-        out / "cd_fit.png": lambda p: save_figure(cd_fit_figure(result), p),
-        out / "cd_residuals.png": lambda p: save_figure(cd_residuals_figure(result), p),
+        "cd_fit.json": lambda p: p.write_text(payload.to_json()),
+        "cd_fit.png": lambda p: save_figure(cd_fit_figure(result), p),
+        "cd_residuals.png": lambda p: save_figure(cd_residuals_figure(result), p),
     }
     if result.fit.success:
         text = overlay_toml(
@@ -192,8 +196,8 @@ def calibrate_cd(
             header=f"Discharge-coefficient correlation fitted by checkvalve {__version__} to {csv_path}\n"
             f"Valid for Re {result.reynolds_range[0]:.4g} to {result.reynolds_range[1]:.4g}",
         )
-        writers[out / "cd_overlay.toml"] = lambda p: p.write_text(text)
-    files = write_files(writers, overwrite=force)
+        writers["cd_overlay.toml"] = lambda p: p.write_text(text)
+    files = write_result_set(out, writers, "calibrate cd", force)
     return CalibrationRun(result=result, out_dir=out, files=tuple(files))
 
 
@@ -273,6 +277,8 @@ def calibrate_contact(
     from checkvalve.report.contact import contact_positions_figure, contact_residuals_figure, profiles_figure
     from checkvalve.report.figures import save_figure
 
+    out = Path(out_dir) if out_dir is not None else Path("reports") / "contact" / valve
+    check_result_folder(out, "calibrate contact", force)
     settings = settings or ContactSettings()
     free = tuple(free) if free else DEFAULT_FREE
     pset = load_parameters(overlays=overlays, sets=sets)
@@ -280,7 +286,6 @@ def calibrate_contact(
         [(read_traces(p), str(p)) for p in trace_paths], valve, pset, settings, lts, scale_factor
     )
     result = fit_contact(experiments, pset, valve, free, settings, profiles=profiles, progress=progress)
-    out = Path(out_dir) if out_dir is not None else Path("reports") / "contact" / valve
     stamp = _stamp()
     sensitivity = None
     if lts is not None and (u_scale := scale_factor_uncertainty(lts, valve)) is not None:
@@ -301,12 +306,12 @@ def calibrate_contact(
     }
     values = {FREE_PARAMETERS[n].key.format(v=valve): p.value for n, p in keep.items()}
     writers = {
-        out / "contact_fit.json": lambda p: p.write_text(payload.to_json()),
-        out / "contact_positions.png": lambda p: save_figure(contact_positions_figure(result), p, 100),
-        out / "contact_residuals.png": lambda p: save_figure(contact_residuals_figure(result), p, 100),
+        "contact_fit.json": lambda p: p.write_text(payload.to_json()),
+        "contact_positions.png": lambda p: save_figure(contact_positions_figure(result), p, 100),
+        "contact_residuals.png": lambda p: save_figure(contact_residuals_figure(result), p, 100),
     }
     if profiles:
-        writers[out / "contact_profiles.png"] = lambda p: save_figure(profiles_figure(result), p, 100)
+        writers["contact_profiles.png"] = lambda p: save_figure(profiles_figure(result), p, 100)
     if values:
         skipped = [p.name for p in result.parameters if p.name not in keep]
         text = overlay_toml(
@@ -315,8 +320,8 @@ def calibrate_contact(
             header=f"Contact parameters of the {valve} valve fitted by checkvalve {__version__}\n"
             + (f"Not written (not identifiable or not a model parameter): {', '.join(skipped)}" if skipped else ""),
         )
-        writers[out / "contact_overlay.toml"] = lambda p: p.write_text(text)
-    files = write_files(writers, overwrite=force)
+        writers["contact_overlay.toml"] = lambda p: p.write_text(text)
+    files = write_result_set(out, writers, "calibrate contact", force)
     return CalibrationRun(result=result, out_dir=out, files=tuple(files))
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from checkvalve import tomlfile
-from checkvalve.io.output import file_sha256
+from checkvalve.io.output import check_output_file, file_sha256
 from checkvalve.io.rig.channel_map import ChannelMap, ChannelSpec, read_channel_map
 from checkvalve.io.rig.convert import on_time_base, physical, time_problem
 from checkvalve.io.rig.formats import Recording, read_recording
@@ -55,9 +55,12 @@ def import_recording(
         A problem of the recording (names the file), or traces that fail the checks of
         :func:`~checkvalve.io.traces.write_traces`.
     checkvalve.errors.OutputExistsError
-        ``out`` exists and ``overwrite`` is false. Nothing is written on any error.
+        ``out`` exists and ``overwrite`` is false, or is not a regular file (a folder, a device, a pipe);
+        checked before the recording is read (:func:`~checkvalve.io.output.check_output_file`), as is a
+        folder that cannot be written (:class:`~checkvalve.errors.ParameterError`). Nothing is written
+        on any error.
     """
-    file, out = Path(file), Path(out)
+    file, out = Path(file), check_output_file(out, overwrite)  # before any reading: a bad --out fails at once
     cmap = read_channel_map(map_path)
     recording = read_recording(file, {spec.source for spec in cmap.channels.values()})
     for spec in cmap.channels.values():
