@@ -185,7 +185,9 @@ def test_propagate_from_a_result_folder(tmp_path):
 def test_run_report_on_a_one_recipe_folder(tmp_path):
     recipes = tmp_path / "recipes"
     recipes.mkdir()
-    (recipes / "cd.toml").write_text(f'[recipe]\nkind = "cd"\n\n[inputs]\ndata = "{CD_CSV.as_posix()}"\nallow_outside = true\n')
+    (recipes / "cd.toml").write_text(
+        f'[recipe]\nkind = "cd"\n\n[inputs]\ndata = "{CD_CSV.as_posix()}"\nallow_outside = true\n'
+    )
     index = checkvalve.run_report(recipes, tmp_path / "out")
     assert index == tmp_path / "out" / "index.html" and index.is_file()
     assert (tmp_path / "out" / "cd" / "cd_fit.json").is_file()

@@ -106,3 +106,42 @@ def test_a_computed_result_round_trips_through_its_file(report):
     fit = fit_discharge_coefficient(load_bench_data(REPO / "datasets" / "cd_runs.csv"), load_parameters())
     assert CdFit.from_json(fit.to_json()) == fit.to_record()
     assert CdFit.from_json(fit.to_json()).parameters["Cd_inf"].value == fit.fit.values[0]
+
+
+def test_a_file_the_schema_refuses_is_refused_when_read_naming_the_key(report):
+    """The records check what they read as the JSON Schema does (the independent truth here): a wrong type,
+    a missing key, an array of the wrong length are DatasetErrors naming the key, not a record holding them."""
+    from checkvalve.errors import DatasetError
+
+    [(_, text)] = written(report, "cd_fit")
+    good = json.loads(text)
+    cls = SCHEMAS["cd_fit"]
+    nested = json.loads(text)
+    nested["parameters"]["Cd_inf"]["ci95"] = [0.1]
+    listed = json.loads(text)
+    listed["parameters"] = [listed["parameters"]]
+    for bad, key in (
+        ({**good, "n_points": "many"}, "n_points: expected an integer, not a string"),
+        ({k: x for k, x in good.items() if k != "covariance"}, "no 'covariance'"),
+        (nested, "parameters.Cd_inf.ci95: expected an array of 2, not an array"),
+        (listed, "parameters: expected an object, not an array"),
+    ):
+        assert not validator("cd_fit").is_valid(bad)
+        with pytest.raises(DatasetError, match=key.replace("(", r"\(").replace(")", r"\)")):
+            cls.from_dict(bad)
+
+
+def test_every_record_writes_strict_json_and_reads_no_bare_nan():
+    """A record holding NaN or infinity writes null (RFC 8259 has neither; Python's json writes ``NaN``), and a
+    file with a bare ``NaN`` (as ``refractive.json`` had with ``n_air = 0``) is not read."""
+    from checkvalve.errors import DatasetError
+    from checkvalve.estimation.optics_result import MeasuredIndex
+
+    def strict(text):
+        return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the file"))
+
+    record = MeasuredIndex(n=float("nan"), u_eq31=float("inf"), u_gum=0.01)
+    assert strict(record.to_json()) == {"n": None, "u_eq31": None, "u_gum": 0.01}
+    assert MeasuredIndex.from_json(record.to_json()) == MeasuredIndex(None, None, 0.01)
+    with pytest.raises(DatasetError, match="NaN is not a JSON number"):
+        MeasuredIndex.from_json('{"n": NaN, "u_eq31": 0.01, "u_gum": 0.01}')

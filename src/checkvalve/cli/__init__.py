@@ -38,7 +38,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         input (:class:`~checkvalve.errors.ParameterError`, :class:`~checkvalve.errors.DatasetError`,
         :class:`~checkvalve.errors.OutputExistsError`), 1 for a solver or estimation failure, a
         periodic solution or Cd fit that did not converge, or a workflow recipe that did not succeed.
-        A :class:`~checkvalve.errors.CheckvalveError` is printed as one line on stderr, never raised.
+        A :class:`~checkvalve.errors.CheckvalveError` is printed as one line on stderr, never raised; so is
+        an :class:`OSError` from a path (a read-only or full output folder: exit code 2, naming the file).
     """
     parser = build_parser()
     try:
@@ -58,3 +59,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CheckvalveError as exc:
         print(f"calibrate: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # the last resort for a path the readers and writers did not name themselves
+        print(f"calibrate: error: {_os_error(exc)}", file=sys.stderr)
+        return 2
+
+
+def _os_error(exc: OSError) -> str:
+    """``<file>: <reason>`` for an operating-system error on a user's path (a read-only or full folder)."""
+    files = " -> ".join(str(f) for f in (exc.filename, exc.filename2) if f is not None)
+    reason = exc.strerror or str(exc)
+    return f"{files}: {reason}" if files else f"{reason} (writing or reading a file given on the command line)"

@@ -35,7 +35,6 @@ reported to show whether they were right.
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 import time
@@ -47,10 +46,21 @@ from scipy import stats
 from checkvalve.display import HtmlDisplay, figure_method
 from checkvalve.errors import DatasetError, EstimationError
 from checkvalve.estimation.cd_bench import BENCH_COLUMNS, BenchData, BenchUncertainty, load_bench_data
+from checkvalve.estimation.cd_model import (  # re-exported: the Cd fit's model, in one place
+    OVERLAY_KEYS,
+    _from_log,
+    _to_log,
+    _wu_jacobian,
+    _wu_log,
+    _wu_log_jacobian,
+    cd_standard_deviation,
+    eq28_coefficients,
+    wu_model,
+)
 from checkvalve.estimation.cd_result import CdCoefficient, CdFitRecord, CdSource, OpeningFit, OpeningTest
 from checkvalve.estimation.least_squares import fit_curve
 from checkvalve.estimation.result import FitResult
-from checkvalve.parameters import ParameterSet, load_parameters
+from checkvalve.parameters import ParameterSet
 from checkvalve.physics.orifice import (
     measured_discharge_coefficient,
     reynolds_number,
@@ -77,8 +87,6 @@ __all__ = [
 ]
 
 CD_PARAMETER_NAMES = ("Cd_inf", "A", "B", "C")
-#: parameter-set keys the fitted coefficients and validity range go to
-OVERLAY_KEYS = ("discharge.Cd_inf", "discharge.wu_A", "discharge.wu_B", "discharge.wu_C")
 _WEIGHT_PASSES = 3
 _B_GRID = np.geomspace(3e-3, 3.0, 28)
 _C_GRID = np.geomspace(3e-2, 30.0, 28)
@@ -91,79 +99,6 @@ _EXPLORE_POINTS = 20_000
 _SHOWN_DUPLICATES = 5
 
 logger = logging.getLogger(__name__)
-
-
-@functools.cache
-def eq28_coefficients() -> tuple[float, float, float, float]:
-    """The paper's Eq. (28): ``(Cd_inf, A, B, C)`` of the packaged Table 1 (:data:`CD_PARAMETER_NAMES`' order)."""
-    flat = load_parameters().flat()
-    return tuple(flat[key] for key in OVERLAY_KEYS)
-
-
-def wu_model(Re, p):
-    """Eq. (27) with ``p = (Cd_inf, A, B, C)``: the model whose covariance is reported."""
-    return wu_discharge_coefficient(Re, p[0], p[1], p[2], p[3])
-
-
-def cd_standard_deviation(Re, p, covariance) -> np.ndarray:
-    """Standard deviation of Eq. (27) at ``Re`` from the covariance of ``p = (Cd_inf, A, B, C)`` (delta method).
-
-    Parameters
-    ----------
-    Re : array_like
-        Reynolds numbers [-].
-    p : array_like
-        The coefficients ``(Cd_inf, A, B, C)`` [-].
-    covariance : array_like
-        Their covariance, shape (4, 4) [-].
-
-    Returns
-    -------
-    numpy.ndarray
-        ``sqrt(J C J^T)`` per Reynolds number [-], the shape of ``Re``.
-    """
-    Re = np.asarray(Re, dtype=float)
-    J = _wu_jacobian(Re.ravel(), p)
-    return np.sqrt(np.einsum("ji,ik,jk->j", J, np.asarray(covariance), J)).reshape(Re.shape)
-
-
-def _wu_log(Re, q):
-    """Eq. (27) with ``q = (Cd_inf, A, ln B, ln C)``: B, C > 0 without bounds, so Levenberg-Marquardt applies."""
-    return wu_discharge_coefficient(Re, q[0], q[1], np.exp(q[2]), np.exp(q[3]))
-
-
-def _to_log(p):
-    return np.array([p[0], p[1], np.log(p[2]), np.log(p[3])])
-
-
-def _from_log(q):
-    return np.array([q[0], q[1], np.exp(q[2]), np.exp(q[3])])
-
-
-def _wu_jacobian(Re, p):
-    """d Eq. (27) / d(Cd_inf, A, B, C) in closed form, one row per point.
-
-    The operations are those of CasADi's derivative of :func:`wu_model` in the same order, so the
-    fit takes the same path as with the traced Jacobian (the coefficients are determined to about
-    1e-8 only: a Jacobian that differs in the last bit moves them there).
-    """
-    Cd_inf, A, B, C = p
-    s = np.sqrt(np.fmax(Re, 0.0))
-    nB, nC = -(B * s), -(C * s)
-    mC = np.expm1(nC)
-    return np.column_stack([-mC, np.expm1(nB) - mC, -(s * (np.exp(nB) * A)), s * (np.exp(nC) * (Cd_inf + A))])
-
-
-def _wu_log_jacobian(Re, q):
-    """d Eq. (27) / d(Cd_inf, A, ln B, ln C), in the operation order of CasADi's derivative of :func:`_wu_log`."""
-    Cd_inf, A, lnB, lnC = q
-    s = np.sqrt(np.fmax(Re, 0.0))
-    B, C = np.exp(lnB), np.exp(lnC)
-    nB, nC = -(B * s), -(C * s)
-    mC = np.expm1(nC)
-    return np.column_stack(
-        [-mC, np.expm1(nB) - mC, -(B * (s * (np.exp(nB) * A))), C * (s * (np.exp(nC) * (Cd_inf + A)))]
-    )
 
 
 @dataclass(frozen=True)
@@ -445,7 +380,8 @@ def fit_discharge_coefficient(
     ------
     DatasetError
         The data cannot determine the four coefficients (fewer than six points, or all at one
-        Reynolds number).
+        Reynolds number), or a point's measured Cd exceeds 1 (more flow than an ideal orifice passes: a
+        wrong opening, flow or pressure drop).
     EstimationError
         The fit cannot be set up (no starting values, or the least-squares problem is invalid).
 
@@ -461,6 +397,7 @@ def fit_discharge_coefficient(
     A_o = curtain_area(data.opening, d_port)  # Eq. (22), corrected
     cd = measured_discharge_coefficient(data.flow_rate, A_o, data.pressure_drop, rho)  # Eq. (25)
     re = reynolds_number(data.flow_rate, rho, mu, d_port)  # Eq. (26)
+    data.check_measured_cd(cd)
     if np.ptp(re) <= 1e-9 * np.max(re):
         raise DatasetError(f"{where}: all points are at one Reynolds number ({re[0]:.4g}); Eq. 27 needs a range")
     s = np.sqrt(re)

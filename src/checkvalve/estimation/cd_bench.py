@@ -14,11 +14,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from checkvalve import units
 from checkvalve.errors import DatasetError
 from checkvalve.io.output import file_sha256
 from checkvalve.io.tables import Column, duplicate_rows, read_table, table_from_frame
 
-__all__ = ["BENCH_COLUMNS", "DUPLICATE_KEY", "BenchUncertainty", "BenchData", "load_bench_data"]
+__all__ = ["BENCH_COLUMNS", "DUPLICATE_KEY", "MAX_CD", "BenchUncertainty", "BenchData", "load_bench_data"]
 
 logger = logging.getLogger(__name__)
 
@@ -34,6 +35,8 @@ BENCH_COLUMNS = (
 )
 #: the columns whose repetition makes a row a duplicate
 DUPLICATE_KEY = ("opening", "flow_rate", "pressure_drop")
+#: the largest measured Cd a point may have: above it, more flow than an ideal (frictionless) orifice passes
+MAX_CD = 1.0
 
 
 @dataclass(frozen=True)
@@ -165,6 +168,33 @@ class BenchData:
         key = "line" if self.sheet is None else "row"
         return [{key: int(a), "same_as": int(b)} for a, b in self.duplicates]
 
+    def check_measured_cd(self, cd: np.ndarray) -> None:
+        """Refuse a point whose measured Cd (Eq. 25) exceeds :data:`MAX_CD`: a wrong opening, flow or pressure drop.
+
+        Parameters
+        ----------
+        cd : numpy.ndarray
+            The measured discharge coefficient of each point [-], shape ``(len(self),)``.
+
+        Raises
+        ------
+        checkvalve.errors.DatasetError
+            Naming the first such point's line (or sheet row), its Cd and how many there are.
+
+        References
+        ----------
+        Eq. (25) of the seed paper: ``Cd = Q / (A_o sqrt(2 dP / rho))``, the flow over an ideal orifice's.
+        """
+        beyond = np.flatnonzero(~(cd <= MAX_CD))
+        if beyond.size:
+            i, label = int(beyond[0]), "line" if self.sheet is None else f"sheet {self.sheet!r}, row"
+            at = f"{label} {int(self.lines[i])}: " if self.lines.size == cd.size else ""
+            raise DatasetError(
+                f"{self.source or 'the data'}: {at}the measured Cd (Eq. 25) is {cd[i]:.4g}, more flow than an ideal "
+                f"orifice of the curtain area passes (Cd <= {MAX_CD:g}); check the opening, flow rate and pressure "
+                f"drop and their units ({beyond.size} such point(s))"
+            )
+
 
 def load_bench_data(
     path: str | Path | pd.DataFrame,
@@ -186,7 +216,8 @@ def load_bench_data(
     mapping : dict of str to str or None, optional
         Schema name -> the file's column name (``--columns``).
     drop_invalid : bool, optional
-        Drop rows with non-finite or non-positive values (listed in ``dropped``) instead of failing.
+        Drop rows with non-finite or non-positive values, or a flow or pressure drop below its standard
+        uncertainty (listed in ``dropped``), instead of failing.
     uncertainty : BenchUncertainty or None, optional
         The reading-based sigma where the file has no sigma columns (default ``BenchUncertainty()``).
     sheet : str or None, optional
@@ -205,8 +236,9 @@ def load_bench_data(
     ------
     checkvalve.errors.DatasetError
         As :func:`checkvalve.io.tables.read_table`: a missing, malformed or wrongly-united column, a
-        cell that is not a number, a non-finite or non-positive value (unless ``drop_invalid``), no
-        valid row.
+        cell that is not a number, a non-finite or non-positive value, or a flow or pressure drop smaller
+        than its own standard uncertainty (the transducer cannot tell it from zero) (unless
+        ``drop_invalid``), no valid row.
     """
     if isinstance(path, pd.DataFrame):
         if sheet is not None:
@@ -233,22 +265,50 @@ def load_bench_data(
         if drop_duplicates:
             keep = ~np.isin(t.lines, [a for a, _ in repeats])
     u = uncertainty or BenchUncertainty()
+    sigma = {
+        "flow_rate": t.data.get("flow_rate_sigma", u.flow(t.data["flow_rate"])),
+        "pressure_drop": t.data.get("pressure_drop_sigma", u.pressure_drop(t.data["pressure_drop"])),
+    }
+    unreadable = _below_resolution(t, sigma, keep)
+    if unreadable and not drop_invalid:
+        raise DatasetError(f"{source}: {unreadable[0][1]} (use --drop-invalid to skip such rows)")
+    keep &= ~np.isin(np.arange(len(t)), [i for i, _ in unreadable])
     data = {k: v[keep] for k, v in t.data.items()}
-    Q, dP = data["flow_rate"], data["pressure_drop"]
     runs = t.ids.get("run", ())
     return BenchData(
         opening=data["opening"],
-        flow_rate=Q,
-        pressure_drop=dP,
-        flow_sigma=data.get("flow_rate_sigma", u.flow(Q)),
-        dp_sigma=data.get("pressure_drop_sigma", u.pressure_drop(dP)),
-        runs=tuple(r for r, k in zip(runs, keep, strict=True) if k) if drop_duplicates and runs else tuple(runs),
+        flow_rate=data["flow_rate"],
+        pressure_drop=data["pressure_drop"],
+        flow_sigma=sigma["flow_rate"][keep],
+        dp_sigma=sigma["pressure_drop"][keep],
+        runs=tuple(r for r, k in zip(runs, keep, strict=True) if k) if runs else (),
         temperature=data.get("temperature"),
         source=source,
         sha256=sha256,
-        dropped=t.dropped,
+        dropped=(*t.dropped, *(message for _, message in unreadable)),
         lines=t.lines[keep],
         sheet=t.sheet,
         duplicates=tuple(repeats),
         duplicates_dropped=bool(drop_duplicates and repeats),
     )
+
+
+def _below_resolution(t, sigma: dict[str, np.ndarray], keep: np.ndarray) -> list[tuple[int, str]]:
+    """The kept rows whose flow or pressure drop is smaller than its own standard uncertainty: (row, message).
+
+    Such a reading does not tell the quantity from zero (a flow of 1e-300 L/min would otherwise set the
+    correlation's lower validity limit at Re 1e-299).
+    """
+    out = []
+    for name, s in sigma.items():
+        unit = t.units[name]
+        for i in np.flatnonzero(keep & (t.data[name] < s)):
+            value, resolution = (float(units.from_si(x, unit)) for x in (t.data[name][i], s[i]))
+            out.append(
+                (
+                    int(i),
+                    f"{t.where(int(t.lines[i]))}, column {name!r}: {value:.6g} {unit} is below its standard "
+                    f"uncertainty {resolution:.3g} {unit} (the transducer's resolution): not a reading",
+                )
+            )
+    return sorted(out)

@@ -4,15 +4,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from checkvalve.errors import DatasetError
-from checkvalve.estimation.optics import _LTS_NAMES, LtsManifold, load_lts_geometry
+from checkvalve.estimation.optics_inputs import LtsManifold, load_lts_geometry, load_lts_result
 from checkvalve.physics import optics
-from checkvalve.uncertainty import UncertainInput
 
 __all__ = ["positions_from_voltages", "scale_factor_uncertainty", "lts_manifold", "load_lts_manifolds"]
 
@@ -79,7 +77,8 @@ def scale_factor_uncertainty(path: str | Path, manifold: str) -> float | None:
     Raises
     ------
     DatasetError
-        If the JSON file is unreadable or has no Monte Carlo result for the manifold.
+        If the JSON file is unreadable or not a ``calibrate lts`` result (as :func:`load_lts_manifolds`), or
+        has no Monte Carlo result for the manifold.
 
     References
     ----------
@@ -89,12 +88,10 @@ def scale_factor_uncertainty(path: str | Path, manifold: str) -> float | None:
     path = Path(path)
     if path.suffix == ".toml":
         return None
-    try:
-        return float(json.loads(path.read_text())["manifolds"][manifold]["monte_carlo"]["std_percent"]) / 100.0
-    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError):
-        raise DatasetError(
-            f"{path}: no manifolds.{manifold}.monte_carlo.std_percent (a calibrate lts result)"
-        ) from None
+    spread = load_lts_result(path).get(manifold, (None, None))[1]
+    if spread is None:
+        raise DatasetError(f"{path}: no manifolds.{manifold}.monte_carlo.std_percent (a calibrate lts result)")
+    return spread
 
 
 def lts_manifold(path: str | Path | None, valve: str) -> LtsManifold | None:
@@ -142,31 +139,11 @@ def load_lts_manifolds(path: str | Path) -> dict[str, LtsManifold]:
     Raises
     ------
     DatasetError
-        The file is missing or not valid JSON, a manifold lacks its inputs, or there is no manifold.
+        The file is missing or unreadable, not strict JSON or not of the layout of ``lts.json`` (the key is
+        named), a manifold lacks an input or has one that is null or outside its physical range, or there is
+        no manifold (:func:`checkvalve.estimation.optics_inputs.load_lts_result`).
     """
     path = Path(path)
     if path.suffix == ".toml":
         return {m.name: m for m in load_lts_geometry(path)[0]}
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no such file") from None
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
-    out = {}
-    for name, m in data.get("manifolds", {}).items():
-        try:
-            inputs = tuple(
-                UncertainInput(
-                    n, float(m["inputs"][n]["value"]), tolerance=m["inputs"][n]["tolerance"], std=m["inputs"][n]["std"]
-                )
-                for n in _LTS_NAMES
-            )
-        except (KeyError, TypeError, ValueError):
-            raise DatasetError(
-                f"{path}: manifolds.{name} lacks the geometry inputs of a calibrate lts result"
-            ) from None
-        out[name] = LtsManifold(name, inputs)
-    if not out:
-        raise DatasetError(f"{path}: no manifolds (expected a calibrate lts result or a geometry TOML)")
-    return out
+    return {name: manifold for name, (manifold, _) in load_lts_result(path).items()}

@@ -5,10 +5,23 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from checkvalve.schemas import Record
+from checkvalve.schemas import Record, entry
 from checkvalve.uncertainty import UncertainValue
 
-__all__ = ["BudgetEntry", "MonteCarloRecord", "RefractiveRecord", "LtsCalibration", "LtsInput", "LtsRecord", "budgets"]
+__all__ = [
+    "BudgetEntry",
+    "MonteCarloRecord",
+    "RefractiveRecord",
+    "LtsCalibration",
+    "LtsInput",
+    "LtsRecord",
+    "budgets",
+    "MeasuredIndex",
+    "RefractiveIndices",
+    "ScaleFactorSpread",
+    "LtsGeometry",
+    "LtsFile",
+]
 
 
 @dataclass(frozen=True)
@@ -145,3 +158,44 @@ class LtsRecord(Record):
     def dominant(self) -> str:
         """The geometry input with the largest share of the GUM variance of the scale factor."""
         return dominant(self.budget)
+
+
+# what the other calibrations read of these files when they are given as inputs (the rest is not needed)
+
+
+@dataclass(frozen=True)
+class MeasuredIndex(Record):
+    """A material of ``refractive.json`` as ``calibrate lts --indices`` reads it: n, its Eq. 31 bound, GUM std [-]."""
+
+    n: float
+    u_eq31: float
+    u_gum: float
+
+
+@dataclass(frozen=True)
+class RefractiveIndices(Record):
+    """``refractive.json`` as ``calibrate lts --indices`` reads it: the materials' indices by name."""
+
+    materials: dict[str, MeasuredIndex]
+
+
+@dataclass(frozen=True)
+class ScaleFactorSpread(Record):
+    """The Monte Carlo result of a scale factor as a contact fit reads it: its relative standard deviation [%]."""
+
+    std_percent: float
+
+
+@dataclass(frozen=True)
+class LtsGeometry(Record):
+    """A manifold of ``lts.json`` as ``calibrate contact --lts`` reads it: its geometry inputs and their spread."""
+
+    inputs: dict[str, LtsInput]
+    monte_carlo: ScaleFactorSpread | None = entry(optional=True)
+
+
+@dataclass(frozen=True)
+class LtsFile(Record):
+    """``lts.json`` as ``calibrate contact --lts`` reads it: the manifolds by name."""
+
+    manifolds: dict[str, LtsGeometry]

@@ -2,6 +2,7 @@
 
 - Encoding: UTF-8 with or without BOM; a file that is not valid UTF-8 is read as Windows-1252
   (Latin-1 where 1252 leaves a byte undefined). UTF-16 with a BOM (Excel's "Unicode text") is read too.
+- Lines end in LF, CRLF or a lone CR (classic Mac OS, read as LF).
 - Lines whose first non-blank character is ``#`` are comments; blank lines are skipped.
 - The delimiter is ``;``, tab or ``,``: the one that splits the header and the first data lines into
   the same number of cells (in that order of preference).
@@ -27,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from checkvalve.errors import DatasetError
+from checkvalve.inputfile import read_input
 
 __all__ = ["DelimitedText", "numbers", "read_delimited", "read_delimited_text", "split_header"]
 
@@ -43,6 +45,8 @@ _SAMPLE_LINES = 50
 _CONTROL = bytes(sorted(set(range(32)) - {9, 10, 11, 12, 13, 26}))
 _NOT_CONTROL = bytes(sorted(set(range(256)) - set(_CONTROL)))
 _BLANK = frozenset(b" \t\r\x0b\x0c")
+#: a carriage return that does not start a CRLF: a line end of classic Mac OS
+_LONE_CR = re.compile(rb"\r(?!\n)")
 
 
 def split_header(cell: str) -> tuple[str, str | None]:
@@ -214,7 +218,7 @@ def read_delimited_text(
     lines = kept + 1
     sample = [raw[starts[i] : ends[i]].decode("utf-8").rstrip("\r") for i in kept[: _SAMPLE_LINES + 1]]
     delimiter = _delimiter(sample)
-    rows = list(csv.reader(sample, delimiter=delimiter))
+    rows = _cells(path, sample, delimiter)
     header = [c.strip() for c in rows[0]]
     for line, cells in zip(lines[1:], rows[1:], strict=False):  # pandas pads or cuts a first row that differs
         if len(cells) != len(header):
@@ -242,14 +246,7 @@ def read_delimited_text(
 
 def _decoded_bytes(path: Path, what: str) -> tuple[bytes, str]:
     """The file's bytes as UTF-8 (without BOM) and the encoding they were read in."""
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise DatasetError(f"{path}: is a directory, expected a {what} (CSV/TXT)") from None
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    raw = read_input(path, what, "CSV/TXT")
     if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
         try:
             raw, encoding = raw.decode("utf-16").encode("utf-8"), "utf-16"
@@ -265,6 +262,7 @@ def _decoded_bytes(path: Path, what: str) -> tuple[bytes, str]:
         raise DatasetError(
             f"{path}: not a text {what} (binary byte 0x{control[0]:02x} at offset {at}); expected CSV/TXT"
         )
+    raw = _LONE_CR.sub(b"\n", raw)
     if encoding != "utf-16" and not raw.isascii():
         try:
             raw.decode("utf-8")
@@ -274,6 +272,14 @@ def _decoded_bytes(path: Path, what: str) -> tuple[bytes, str]:
             except UnicodeDecodeError:
                 raw, encoding = raw.decode("latin-1").encode("utf-8"), "latin-1"
     return raw, encoding
+
+
+def _cells(path: Path, lines: list[str], delimiter: str) -> list[list[str]]:
+    """The cells of ``lines`` as the csv module splits them; a line it cannot split is a DatasetError."""
+    try:
+        return list(csv.reader(lines, delimiter=delimiter))
+    except csv.Error as exc:  # a cell beyond the csv module's field limit (128 KiB)
+        raise DatasetError(f"{path}: cannot be parsed as a table ({exc})") from None
 
 
 def _content_lines(raw: bytes, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -358,6 +364,6 @@ def _check_short_rows(path, frame, header, delimiter, raw, starts, ends, lines) 
     if last is None or last.dtype == np.float64:
         return
     for i in np.flatnonzero((last == "").to_numpy()):
-        cells = next(csv.reader([raw[starts[i] : ends[i]].decode("utf-8").rstrip("\r")], delimiter=delimiter))
+        [cells] = _cells(path, [raw[starts[i] : ends[i]].decode("utf-8").rstrip("\r")], delimiter)
         if len(cells) < len(header):
             raise DatasetError(f"{path}: line {lines[i]}: {len(cells)} cells, the header has {len(header)}")

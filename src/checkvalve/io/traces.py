@@ -224,10 +224,12 @@ def _unit_of(name: str) -> str:
 def read_traces(path: str | Path) -> Traces:
     """Read and check a trace file; every problem is a one-line :class:`DatasetError` naming the file.
 
-    Checks: the file opens as HDF5; required datasets present; each dataset 1-D, of the common
-    length, with a ``units`` attribute of the right dimension; values finite (NaN allowed as an
-    invalid sample in a measured file, except in time); time strictly
-    increasing; at least 10 samples; ``source`` and ``pump_speed_rpm`` valid.
+    Checks: the file opens as HDF5; required datasets present; each dataset of the format stored in the
+    file itself (no external or soft link, no virtual dataset, no external raw storage), of real numbers,
+    1-D, no larger than the file could hold (checked before it is read), readable, of the common length,
+    with a ``units`` attribute of the right dimension; values finite (NaN allowed as an invalid sample in a
+    measured file, except in time); time strictly increasing; at least 10 samples; ``source`` and
+    ``pump_speed_rpm`` valid.
 
     Parameters
     ----------
@@ -243,11 +245,13 @@ def read_traces(path: str | Path) -> Traces:
     Raises
     ------
     checkvalve.errors.DatasetError
-        If the file does not exist or is not HDF5, a required dataset or a valve's position / LTS voltage
-        is missing, a dataset has no ``units`` attribute or a unit of the wrong dimension, is not 1-D or
-        not of the common length, holds a non-finite value (NaN is allowed in a measured file except in
-        ``time``), ``time`` is not strictly increasing, there are fewer than 10 samples, or ``source`` /
-        ``pump_speed_rpm`` is missing or invalid.
+        If the file does not exist, is a directory or is not HDF5, a required dataset or a valve's position /
+        LTS voltage is missing, a dataset is a link or virtual or stored outside the file, does not hold
+        real numbers, declares more samples than the file could hold, cannot be read (a corrupt chunk), has
+        no ``units`` attribute or a unit of the wrong dimension, is not 1-D or not of the common length,
+        holds a non-finite value (NaN is allowed in a measured file except in ``time``), ``time`` is not
+        strictly increasing, there are fewer than 10 samples, or ``source`` / ``pump_speed_rpm`` is missing
+        or invalid.
     """
     import h5py
 
@@ -255,51 +259,108 @@ def read_traces(path: str | Path) -> Traces:
     where = str(path)
     if not path.exists():
         raise DatasetError(f"{where}: no such file")
+    if path.is_dir():
+        raise DatasetError(f"{where}: is a directory, expected an HDF5 trace file")
     try:
         f = h5py.File(path, "r")
     except OSError:
         raise DatasetError(f"{where}: not an HDF5 file") from None
     with f:
+        for name in f:  # the names only: no link is followed yet
+            link = f.get(name, getlink=True)
+            if _known(name) and not isinstance(link, h5py.HardLink):
+                kind = "an external link" if isinstance(link, h5py.ExternalLink) else "a soft link"
+                raise DatasetError(f"{where}: dataset {name!r} is {kind}; a trace file must hold its datasets itself")
         missing = [n for n in REQUIRED_CHANNELS if n not in f]
         if missing:
             raise DatasetError(
                 f"{where}: missing dataset(s) {', '.join(missing)} (a trace file needs "
                 f"{', '.join(REQUIRED_CHANNELS)} and a position or LTS voltage per valve)"
             )
-        channels: dict[str, np.ndarray] = {}
-        for name in f:
-            obj = f[name]
-            if not isinstance(obj, h5py.Dataset) or (name not in REQUIRED_CHANNELS and name not in OPTIONAL_CHANNELS):
-                continue
-            if "units" not in obj.attrs:
-                raise DatasetError(
-                    f"{where}: dataset {name!r} has no 'units' attribute (expected e.g. {_unit_of(name)!r})"
-                )
-            unit = obj.attrs["units"]
-            unit = unit.decode() if isinstance(unit, bytes) else str(unit)
-            data = np.asarray(obj[()], dtype=float)
-            try:
-                ok = units.compatible(unit, _unit_of(name))
-            except units.UnitError:
-                raise DatasetError(f"{where}: dataset {name!r} has unknown unit {unit!r}") from None
-            if not ok:
-                raise DatasetError(
-                    f"{where}: dataset {name!r} is in {unit!r}, which is not convertible to {_unit_of(name)!r}"
-                )
-            channels[name] = units.to_si(data, unit)
-        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
-    source = str(attrs.pop("source", ""))
+        size = path.stat().st_size
+        channels = {
+            name: _read_channel(f[name], name, where, size)
+            for name in f
+            if _known(name) and isinstance(f[name], h5py.Dataset)
+        }
+        attrs = _root_attributes(f, where)
+    source = attrs.pop("source", "")
     speed = attrs.pop("pump_speed_rpm", None)
     parameters = attrs.pop("parameters", None)
     traces = Traces(
         channels=channels,
-        pump_speed_rpm=float(speed) if speed is not None else float("nan"),
-        source=source,
+        pump_speed_rpm=_speed(speed, where),
+        source=str(source),
         parameters=str(parameters) if parameters is not None else None,
         attributes={k: (v.item() if isinstance(v, np.generic) else v) for k, v in attrs.items()},
     )
     _validate(channels, traces, where)
     return traces
+
+
+def _known(name: str) -> bool:
+    return name in REQUIRED_CHANNELS or name in OPTIONAL_CHANNELS
+
+
+def _read_channel(obj, name: str, where: str, file_size: int) -> np.ndarray:
+    """One dataset in SI, its storage, type, declared size and unit checked before any sample is read."""
+    if obj.is_virtual or obj.external:
+        kind = "a virtual dataset" if obj.is_virtual else "stored in an external file"
+        raise DatasetError(f"{where}: dataset {name!r} is {kind}; a trace file must hold its samples itself")
+    if obj.dtype.kind not in "iuf":
+        raise DatasetError(f"{where}: dataset {name!r} holds {obj.dtype}, expected real numbers (float or integer)")
+    # a filter (gzip) packs at most about 1032:1 (deflate's limit); unfiltered samples take their full size
+    capacity = file_size * (_MAX_COMPRESSION if obj.id.get_create_plist().get_nfilters() else 1)
+    if obj.size * obj.dtype.itemsize > capacity:
+        raise DatasetError(
+            f"{where}: dataset {name!r} declares {obj.size} samples ({obj.size * obj.dtype.itemsize:.3g} bytes), "
+            f"more than a file of {file_size} bytes can hold"
+        )
+    if "units" not in obj.attrs:
+        raise DatasetError(f"{where}: dataset {name!r} has no 'units' attribute (expected e.g. {_unit_of(name)!r})")
+    unit = _text(obj.attrs["units"])
+    try:
+        ok = units.compatible(unit, _unit_of(name))
+    except units.UnitError:
+        raise DatasetError(f"{where}: dataset {name!r} has unknown unit {unit!r}") from None
+    if not ok:
+        raise DatasetError(f"{where}: dataset {name!r} is in {unit!r}, which is not convertible to {_unit_of(name)!r}")
+    try:
+        data = np.asarray(obj[()], dtype=float)
+    except OSError as exc:
+        raise DatasetError(f"{where}: dataset {name!r} cannot be read (corrupt or unreadable storage: {exc})") from None
+    return units.to_si(data, unit)
+
+
+#: deflate's largest compression ratio (1032:1), with a margin for the file's own structures
+_MAX_COMPRESSION = 1100
+
+
+def _text(value) -> str:
+    """An attribute as text: bytes decoded (bytes that are not UTF-8 shown escaped), anything else by ``str``."""
+    return value.decode("utf-8", errors="backslashreplace") if isinstance(value, bytes) else str(value)
+
+
+def _root_attributes(f, where: str) -> dict:
+    """The root attributes, bytes decoded; one that HDF5 cannot read is an error naming it."""
+    out = {}
+    for key in f.attrs:
+        try:
+            value = f.attrs[key]
+        except (OSError, TypeError) as exc:
+            raise DatasetError(f"{where}: root attribute {key!r} cannot be read ({exc})") from None
+        out[key] = _text(value) if isinstance(value, bytes) else value
+    return out
+
+
+def _speed(value, where: str) -> float:
+    """``pump_speed_rpm`` as a float; a missing one is NaN (refused by :func:`_validate`), a non-number an error."""
+    if value is None:
+        return float("nan")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        shown = f"an array of shape {value.shape}" if isinstance(value, np.ndarray) else repr(value)
+        raise DatasetError(f"{where}: root attribute 'pump_speed_rpm' must be a positive number, not {shown}")
+    return float(value)
 
 
 def _validate(channels: dict[str, np.ndarray], traces: Traces, where: str) -> None:
@@ -309,10 +370,11 @@ def _validate(channels: dict[str, np.ndarray], traces: Traces, where: str) -> No
     for valve, options in VALVE_CHANNELS.items():
         if not any(o in channels for o in options):
             raise DatasetError(f"{where}: the {valve} valve needs dataset {options[0]!r} or {options[1]!r}")
-    n = channels["time"].size
     for name, data in channels.items():
         if data.ndim != 1:
             raise DatasetError(f"{where}: dataset {name!r} must be 1-D, it has shape {data.shape}")
+    n = channels["time"].size
+    for name, data in channels.items():
         if data.size != n:
             raise DatasetError(f"{where}: dataset {name!r} has {data.size} samples, 'time' has {n}")
         invalid_allowed = traces.source == "measured" and name != "time"

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from checkvalve import tomlfile
 from checkvalve.errors import ParameterError
 from checkvalve.parameters.loader import apply_overlay, convert_entry, parse_assignment, read_toml, unknown_key_error
 from checkvalve.parameters.schema import quantity, spec_of
@@ -26,6 +27,8 @@ from checkvalve.parameters.schema import quantity, spec_of
 __all__ = ["OperatingCondition", "load_condition", "condition_names", "vo_area_plausible_range"]
 
 DEFAULT_CONDITION_FILE = "conditions.toml"
+#: the top-level tables of a conditions file
+_TOP_KEYS = ("conditions", "vo_area_plausible")
 _EXCLUSIVE = ("vo_area", "load_pressure_mean")
 
 
@@ -66,10 +69,17 @@ def _specs():
 
 
 def _document(path: str | Path | None) -> tuple[dict, str]:
+    """The conditions file and its name, checked: known top-level keys, a ``[conditions.NAME]`` table per condition."""
     if path is None:
         text = resources.files("checkvalve.parameters").joinpath("data", DEFAULT_CONDITION_FILE).read_text("utf-8")
-        return tomllib.loads(text), f"checkvalve:{DEFAULT_CONDITION_FILE}"
-    return read_toml(path), str(path)
+        doc, origin = tomllib.loads(text), f"checkvalve:{DEFAULT_CONDITION_FILE}"
+    else:
+        doc, origin = read_toml(path), str(path)
+    tomlfile.check_keys(doc, _TOP_KEYS, origin, error=ParameterError)
+    table = doc.get("conditions", {})
+    if not isinstance(table, dict) or not all(isinstance(v, dict) for v in table.values()):
+        raise ParameterError(f"{origin}: [conditions] must hold one table per condition ([conditions.NAME])")
+    return doc, origin
 
 
 def condition_names(path: str | Path | None = None) -> list[str]:
@@ -88,7 +98,8 @@ def condition_names(path: str | Path | None = None) -> list[str]:
     Raises
     ------
     ParameterError
-        If ``path`` is missing or not valid TOML.
+        If ``path`` cannot be read or is not valid TOML, has a top-level key other than ``conditions`` and
+        ``vo_area_plausible``, or a ``[conditions]`` entry that is not a table.
 
     References
     ----------

@@ -54,6 +54,8 @@ DEFAULT_PARAMETER_FILE = "table1.toml"
 _SHARED_STOP = "valve.stop"
 _STOP_FIELDS = ("k_stop", "c_stop")
 _WU_RESIDUAL_TOL = 1e-9
+#: the fields of an entry table ``{ value, unit, source }``
+_ENTRY_FIELDS = ("value", "unit", "source")
 
 
 def _field_specs() -> dict[str, tuple[Spec, type]]:
@@ -209,9 +211,14 @@ def convert_entry(key: str, node: Any, spec: Spec, typ: type, origin: str) -> An
     Raises
     ------
     ParameterError
-        If the value has the wrong type, is not one of the allowed choices, or its unit is unknown or not
-        convertible to the field's unit.
+        If the table has a field other than ``value``, ``unit`` and ``source`` (a string), the value has
+        the wrong type, is not one of the allowed choices, or its unit is unknown or not convertible to the field's
+        unit.
     """
+    if isinstance(node, dict):
+        tomlfile.check_keys(node, _ENTRY_FIELDS, origin, f"{key}.", ParameterError)
+        tomlfile.check_text(node, "source", origin, f"{key}.source", "paper Table 1", ParameterError)
+        tomlfile.check_text(node, "unit", origin, f"{key}.unit", spec.display, ParameterError)
     raw = node.get("value") if isinstance(node, dict) else node
     if typ is bool:
         if not isinstance(raw, bool):

@@ -8,10 +8,14 @@ array (``tuple[X, ...]``, or ``tuple[X, Y]`` of fixed length), an object keyed b
 
 - :meth:`Record.to_dict` / :meth:`Record.to_json`: the file's content (the same bytes as it has always had),
 - :meth:`Record.from_dict` / :meth:`Record.from_json`: the file read back into the record (``from_json(r.to_json())
-  == r``),
+  == r``), each value checked against its declared type (a file given as an input, ``--indices refractive.json``,
+  is a :class:`~checkvalve.errors.DatasetError` naming the key when it has another shape),
 - :meth:`Record.json_schema`: its JSON Schema; the files ``<name>.schema.json`` beside this module are written
   by ``python -m checkvalve.schemas`` (one per result file of a stage, and ``stage.json``) and checked against
   the files a report writes.
+
+Every file is strict JSON (RFC 8259: no NaN, no infinity): a number that is undefined is written as null
+(:func:`dumps`), and a file holding a bare ``NaN`` is not read.
 
 A result computed here that keeps more than its file (arrays, the data it was fitted to) is a
 :class:`Recorded`: its ``to_record()`` is the record of its file, and ``from_json`` returns that record
@@ -23,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import sys
 import types
 import typing
 from collections.abc import Mapping
@@ -30,9 +35,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from checkvalve.errors import DatasetError
-from checkvalve.io.output import json_safe
+from checkvalve.schemas.strict import dumps, loads, read_record
 
-__all__ = ["Record", "Recorded", "entry", "schema_path", "load_schema"]
+__all__ = ["Record", "Recorded", "entry", "dumps", "read_record", "schema_path", "load_schema"]
 
 _META = "checkvalve.schemas"
 _DRAFT = "https://json-schema.org/draft/2020-12/schema"
@@ -116,27 +121,79 @@ def _items(tp):
     return args[0] if typing.get_origin(tp) is tuple and len(args) == 2 and args[1] is Ellipsis else None
 
 
-def _load(tp, value, name: str | None = None):
-    """``value`` (as read from JSON) as the type ``tp`` declares."""
+def _load(tp, value, at: str, name: str | None = None):
+    """``value`` (as read from JSON) as the type ``tp`` declares; another JSON type is a DatasetError naming ``at``."""
     if value is None:
-        return None
+        if tp is float or tp is Any or (_is_union(tp) and type(None) in typing.get_args(tp)):
+            return None  # a float that was not finite is written as null
+        _expect(False, at, tp, value)
     if _is_union(tp):
         inner = _non_none(tp)
-        return _load(inner[0], value, name) if len(inner) == 1 else value
+        for option in inner[:-1]:
+            try:
+                return _load(option, value, at, name)
+            except DatasetError:
+                continue
+        return _load(inner[-1], value, at, name)
     if _record_type(tp):
-        return tp.from_dict(value, name)
-    if tp is Path:
-        return Path(value)
+        return tp.from_dict(value, name, at=at)
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if (item := _items(tp)) is not None:
         if _filed_by_name(item):
-            return tuple(item.from_dict(v, k) for k, v in value.items())
-        return tuple(_load(item, v) for v in value)
+            _expect(isinstance(value, dict), at, tp, value)
+            return tuple(item.from_dict(v, k, at=_key(at, k)) for k, v in value.items())
+        _expect(isinstance(value, list), at, tp, value)
+        return tuple(_load(item, v, f"{at}[{i}]") for i, v in enumerate(value))
     if origin is tuple:
-        return tuple(_load(a, v) for a, v in zip(args, value, strict=True))
+        _expect(isinstance(value, list) and len(value) == len(args), at, tp, value)
+        return tuple(_load(a, v, f"{at}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
     if origin is dict:
-        return {k: _load(args[1], v, k) for k, v in value.items()}
-    return value
+        _expect(isinstance(value, dict), at, tp, value)
+        return {k: _load(args[1], v, _key(at, k), k) for k, v in value.items()}
+    _expect(tp not in _JSON_TYPES or _is_json(value, tp), at, tp, value)
+    if tp is float and isinstance(value, int) and abs(value) > sys.float_info.max:
+        raise DatasetError(f"{at}: the integer of {len(str(abs(value)))} digits is too large for a number")
+    return Path(value) if tp is Path else value
+
+
+#: the Python type of each plain hint's JSON values
+_JSON_TYPES = {float: (int, float), int: int, bool: bool, str: str, Path: str, dict: dict, list: list}
+#: what a type is called in JSON, for messages
+_EXPECTED = {
+    type(None): "null",
+    float: "a number",
+    int: "an integer",
+    bool: "true or false",
+    str: "a string",
+    Path: "a string",
+    list: "an array",
+}
+
+
+def _is_json(value, tp) -> bool:
+    return isinstance(value, _JSON_TYPES[tp]) and (tp is bool or not isinstance(value, bool))
+
+
+def _key(at: str, key: str) -> str:
+    return f"{at}.{key}" if at else str(key)
+
+
+def _expected(tp) -> str:
+    """What a value of type ``tp`` is in JSON (``"a number"``, ``"an array"``, ``"an object"``)."""
+    if _is_union(tp):
+        return " or ".join(dict.fromkeys(_expected(a) for a in typing.get_args(tp)))
+    if typing.get_origin(tp) is tuple:
+        item = _items(tp)
+        return (
+            "an object" if _filed_by_name(item) else "an array" if item else f"an array of {len(typing.get_args(tp))}"
+        )
+    return _EXPECTED.get(tp, "an object")
+
+
+def _expect(ok: bool, at: str, tp, value) -> None:
+    """Raise ``<at>: expected <what tp is>, not <what value is>`` unless ``ok``."""
+    if not ok:
+        raise DatasetError(f"{at or 'the top level'}: expected {_expected(tp)}, not {_expected(type(value))}")
 
 
 def _dump(tp, value):
@@ -221,11 +278,10 @@ def _object_schema(cls: type, defs: dict) -> dict:
 class Record:
     """A frozen dataclass written as one JSON file (or as part of one); see the module docstring.
 
-    ``json_indent`` and ``json_strict`` (non-finite numbers written as null) say how :meth:`to_json` writes it.
+    ``json_indent`` says how :meth:`to_json` indents it; every file is strict JSON (:func:`dumps`).
     """
 
     json_indent: ClassVar[int] = 2
-    json_strict: ClassVar[bool] = False
 
     def to_dict(self) -> dict:
         """The record as JSON-ready data, keys in the declared order."""
@@ -239,12 +295,11 @@ class Record:
         return out
 
     def to_json(self) -> str:
-        """The file's text."""
-        data = self.to_dict()
-        return json.dumps(json_safe(data) if self.json_strict else data, indent=self.json_indent)
+        """The file's text: strict JSON, a number that is not finite written as null."""
+        return dumps(self.to_dict(), self.json_indent)
 
     @classmethod
-    def from_dict(cls, data: Mapping, name: str | None = None):
+    def from_dict(cls, data: Mapping, name: str | None = None, *, at: str = ""):
         """The record from JSON data; ``name`` is the key it is filed under in its parent, if any.
 
         Parameters
@@ -254,6 +309,8 @@ class Record:
         name : str, optional
             The key under which the record is filed in its parent's object; it fills the field declared
             with ``entry(name=True)``.
+        at : str, optional
+            Where ``data`` is in its file (dotted keys, ``"materials.acrylic"``), for messages; ``""`` at the top.
 
         Returns
         -------
@@ -263,20 +320,24 @@ class Record:
         Raises
         ------
         DatasetError
-            A required key (no default, not optional) is missing from ``data``.
+            ``data`` is not an object, a required key (no default, not optional) is missing, or a value is
+            not of its declared JSON type (a list for an object, a string for a number, null where a value
+            must be given; null stands for a number that was not finite); the message names the key.
         """
+        _expect(isinstance(data, Mapping), at, cls, data)
         kwargs = {}
         for f, key, tp, spec in _layout(cls):
             if spec.role == "name":
                 kwargs[f.name] = name
             elif spec.role == "inline":
-                kwargs[f.name] = tp.from_dict(data, name)
+                kwargs[f.name] = tp.from_dict(data, name, at=at)
             elif key in data:
-                kwargs[f.name] = _load(tp, data[key])
+                kwargs[f.name] = _load(tp, data[key], _key(at, key))
             elif spec.optional:
                 kwargs[f.name] = None
             elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise DatasetError(f"no {key!r} in a {cls.__name__} (keys: {', '.join(data) or 'none'})")
+                where = f"{at}: " if at else ""
+                raise DatasetError(f"{where}no {key!r} in a {cls.__name__} (keys: {', '.join(data) or 'none'})")
         return cls(**kwargs)
 
     @classmethod
@@ -296,13 +357,10 @@ class Record:
         Raises
         ------
         DatasetError
-            The text is not valid JSON, or a required key is missing.
+            The text is not strict JSON (a bare ``NaN`` is not), or it does not have the record's layout
+            (:meth:`from_dict`).
         """
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise DatasetError(f"not valid JSON for a {cls.__name__} ({exc})") from None
-        return cls.from_dict(data)
+        return cls.from_dict(loads(text))
 
     @classmethod
     def json_schema(cls) -> dict:

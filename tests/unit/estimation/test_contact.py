@@ -5,11 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from checkvalve.errors import DatasetError, ParameterError
-from checkvalve.estimation.contact import ContactSettings, fit_contact, prepare_experiment
-from checkvalve.io import Traces
+from checkvalve.errors import DatasetError, EstimationError, ParameterError
+from checkvalve.estimation.contact import ContactSettings, fit_contact, prepare_experiment, prepare_experiments
+from checkvalve.io import Traces, read_traces
 from checkvalve.parameters import load_condition, load_parameters
 from checkvalve.simulation import PumpSimulator
+
+from ...conftest import REPO
 
 
 def synthetic(sim, condition="baseline", revolutions=1, start=0.0, noise_x=0.0, noise_p=0.0, seed=0):
@@ -147,3 +149,13 @@ def test_a_profile_rise_with_another_parameter_at_its_search_bound_is_no_interva
     lo, pinned = crossing(points, 4.0, -1)
     assert pinned == () and lo == pytest.approx(-1.5)  # sqrt(delta) linear: 1 -> 3 over one step, 2 at half
     assert crossing(points, 4.0, +1) == (None, (1,))  # the rise above passed a pinned point: not the data's
+
+
+def test_a_fit_the_model_cannot_describe_is_a_failure_with_its_numbers(pset):
+    # the shipped record's positions scatter by 3 um (datasets/README.md); stated as 0.1 um, the best fit
+    # leaves residuals 30 noise levels wide: reduced chi-square about 900, which no overlay may come from
+    settings = ContactSettings(position_sigma=1e-7)
+    traces = [(read_traces(REPO / "datasets" / "lts_baseline.h5"), "lts_baseline.h5")]
+    exps = prepare_experiments(traces, "delivery", pset, settings, REPO / "datasets" / "lts_geometry.toml")
+    with pytest.raises(EstimationError, match=r"reduced chi-square [0-9.e+]+ \(above 100\) over \d+ samples"):
+        fit_contact(exps, pset, "delivery", settings=settings, profiles=False)

@@ -9,7 +9,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from checkvalve.errors import DatasetError
+from checkvalve.errors import DatasetError, EstimationError
+from checkvalve.parameters import load_parameters
 from tests.unit.estimation.test_contact import PERFECT, fit, synthetic
 
 MASKED = dataclasses.replace(PERFECT, mask_invalid=True)
@@ -91,8 +92,10 @@ def test_pressure_spikes_are_found_left_out_and_listed(clean):
     found = [x for x in r.experiments[0].rejected if x.reason == "outlier"]
     assert [(x.channel, x.indices.tolist()) for x in found] == [("cylinder_pressure", where.tolist())]
     assert_same_seat(r, reference, 2e-3)  # a few samples fewer: the windows are split at the spikes
-    kept = fit(bad, "delivery", dataclasses.replace(PERFECT, reject_outliers=False), free=("k_seat", "c_seat"))
-    assert abs(kept.estimate("c_seat").value / reference.estimate("c_seat").value - 1) > 0.01  # why it matters
+    # why it matters: kept, the spikes leave residuals the model cannot describe (reduced chi-square in the
+    # thousands on these noise-free traces), and that fit is a failure, not a result
+    with pytest.raises(EstimationError, match=r"cannot describe the delivery valve's data: reduced chi-square"):
+        fit(bad, "delivery", dataclasses.replace(PERFECT, reject_outliers=False), free=("k_seat", "c_seat"))
     assert "cylinder_pressure 10 outlier sample(s)" in r.summary()
 
 
@@ -104,8 +107,12 @@ def test_the_wobble_of_an_open_disc_does_not_move_the_seat(clean):
     traces, reference = clean
     t = traces.channels["time"]
 
+    x_stop = load_parameters().delivery.x_stop
+
     def wobble(y):
-        lift = np.clip(y / 1e-4, 0.0, 1.0)  # grows in over the first 0.1 mm of lift
+        # in flight only: it grows in over the first 0.1 mm of lift and out over the last 0.1 mm before the
+        # stop (a disc pressed onto its seat or stop does not wobble; there the model is what is fitted)
+        lift = np.clip(y / 1e-4, 0.0, 1.0) * np.clip((x_stop - y) / 1e-4, 0.0, 1.0)
         y += lift * 1e-4 * np.sin(2 * np.pi * 800.0 * t)
 
     r = fit(with_channels(traces, delivery_position=wobble), "delivery", PERFECT, free=("k_seat", "c_seat"))

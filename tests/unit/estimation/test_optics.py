@@ -64,7 +64,11 @@ def geometry(**changes):
         ),
         (
             {"n_oil = { value = 1.476, tolerance = 0.016 }": "n_oil = { value = 0.3, tolerance = 0.016 }"},
-            "total internal reflection entering the oil",
+            r"indices.n_oil = 0.3 is outside the accepted range value >= 1 \(a refractive index is at least 1\)",
+        ),
+        (  # an index of 5 around the sensor bends the ray too far for the acrylic (1.5)
+            {"n_air = { value = 1.000, tolerance = 0.0 }": "n_air = { value = 5.0, tolerance = 0.0 }"},
+            "total internal reflection entering the PMMA",
         ),
         (
             {
@@ -78,7 +82,7 @@ def geometry(**changes):
             },
             "manifolds.inlet: the air gap t_a = 0.15 is too long",
         ),
-        ({"points = 11": "points = 2"}, "points must be an integer of at least 3"),
+        ({"points = 11": "points = 2"}, "points must be an integer from 3 to 1000"),
     ],
 )
 def test_bad_geometry_names_file_and_key(tmp_path, changes, message):

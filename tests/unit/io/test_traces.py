@@ -142,3 +142,22 @@ def test_no_overwrite_and_no_partial_file(tmp_path):
     with pytest.raises(DatasetError):
         write_traces(tmp_path / "b.h5", bad)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.h5"]
+
+
+def test_a_trace_file_compressed_near_deflates_limit_still_reads(tmp_path):
+    # the size check before reading admits what a filter can pack (deflate: at most 1032:1): constant
+    # channels written by write_traces compress about that much and must not be taken for a lie
+    n = 400_000
+    flat = {"piston_position": np.zeros(n), "delivery_position": np.zeros(n)}
+    path = write_traces(tmp_path / "flat.h5", make_traces(n, **flat))
+    assert 8 * n > 2 * path.stat().st_size  # each channel declares more bytes than the whole file has
+    assert len(read_traces(path)) == n
+
+
+def test_a_trace_dataset_declared_larger_than_its_file_is_refused_before_it_is_read(tmp_path):
+    path = write_traces(tmp_path / "a.h5", make_traces())
+    with h5py.File(path, "r+") as f:  # no filter: 8 bytes a sample must be in the file
+        del f["tank_pressure"]
+        f.create_dataset("tank_pressure", shape=(10**9,), dtype=float, chunks=(1024,)).attrs["units"] = "Pa"
+    with pytest.raises(DatasetError, match=r"dataset 'tank_pressure' declares 1000000000 samples \(8e\+09 bytes\)"):
+        read_traces(path)

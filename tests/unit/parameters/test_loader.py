@@ -98,3 +98,20 @@ def test_file_errors(tmp_path):
 def test_keys_cover_every_field(pset):
     assert set(pset.flat()) <= set(parameter_keys())
     assert "valve.stop.k_stop" in parameter_keys()
+
+
+def test_toml_integers_beyond_64_bits_are_refused_at_the_boundary(tmp_path):
+    # TOML 1.0: integers are 64-bit signed and a reader must refuse others; tomllib reads any length
+    path = tmp_path / "overlay.toml"
+    path.write_text(f"[valve.delivery]\nk_seat = {2**63 - 1}\n")
+    assert load_parameters(overlays=[path]).delivery.k_seat == float(2**63 - 1)
+    path.write_text(f"[valve.delivery]\nk_seat = {2**63}\n")
+    with pytest.raises(ParameterError, match=r"overlay.toml: valve.delivery.k_seat is an integer of 19 digits"):
+        load_parameters(overlays=[path])
+
+
+def test_an_entry_unit_that_is_not_text_names_the_key(tmp_path):
+    path = tmp_path / "overlay.toml"
+    path.write_text("[valve.delivery]\nx_stop = { value = 1.0, unit = 3 }\n")
+    with pytest.raises(ParameterError, match=r"overlay.toml: valve.delivery.x_stop.unit must be a string such as 'mm'"):
+        load_parameters(overlays=[path])

@@ -29,13 +29,16 @@ from checkvalve.estimation.contact.transcription import build_problem, covarianc
 from checkvalve.estimation.profile import profile_likelihood
 from checkvalve.parameters import ParameterSet
 
-__all__ = ["fit_contact"]
+__all__ = ["fit_contact", "MAX_CHI2_REDUCED"]
 
 #: a profile point below the optimum's objective by more than this fraction of the interval threshold
 #: restarts the fit from it (less moves the interval ends by a few per cent of their half width)
 _RESTART_FRACTION = 0.1
 _MAX_RESTARTS = 2
 _AT_BOUND = 0.01  # theta units (decades, um, us): this close to its search bound a parameter is pinned there
+#: a reduced chi-square above this says the model cannot describe the data (a fit of the right model to data
+#: with the noise it states stays near 1; the shipped traces give 1.0 +- 0.15)
+MAX_CHI2_REDUCED = 100.0
 
 
 def fit_contact(
@@ -89,8 +92,10 @@ def fit_contact(
     checkvalve.errors.ParameterError
         If a free parameter is unknown or none is given.
     checkvalve.errors.EstimationError
-        If IPOPT does not solve the fit (at the start or after a restart), or a window cannot be
-        simulated from the starting values.
+        If a file's position is constant over its windows (a trace stuck at its rail), IPOPT does not solve
+        the fit (at the start or after a restart), a window cannot be simulated from the starting values,
+        or the reduced chi-square at the optimum exceeds
+        :data:`MAX_CHI2_REDUCED` (the model cannot describe the data; the message gives the numbers).
 
     References
     ----------
@@ -104,6 +109,13 @@ def fit_contact(
         raise ParameterError(
             f"unknown free parameter(s) {', '.join(unknown) or '(none given)'}; valid: {', '.join(FREE_PARAMETERS)}"
         )
+    for e in (e for e in experiments if e.windows):
+        x = np.concatenate([e.position[w.start : w.stop + 1] for w in e.windows])
+        if np.nanmax(x) == np.nanmin(x):
+            raise EstimationError(
+                f"{e.source}: the {valve} position is {np.nanmax(x) * 1e3:.6g} mm at all {x.size} samples of its "
+                f"{len(e.windows)} window(s): a trace stuck at its rail, which the model cannot describe"
+            )
     t_start = time.perf_counter()
     problem = build_problem(experiments, pset, valve, free, settings)
     flat = pset.flat()
@@ -124,6 +136,14 @@ def fit_contact(
         misfit, prior = (np.asarray(v).ravel() for v in problem.objective_parts(w_opt))
         f_opt = float(misfit[0] + np.sum(prior))
         chi2_red = float(misfit[0]) / max(n_samples - len(free), 1)
+        if not chi2_red <= MAX_CHI2_REDUCED:
+            sigma_um = ", ".join(f"{e.sigma_x * 1e6:.3g}" for e in experiments)
+            raise EstimationError(
+                f"the model cannot describe the {valve} valve's data: reduced chi-square {chi2_red:.3g} (above "
+                f"{MAX_CHI2_REDUCED:g}) over {n_samples} samples in {sum(len(e.windows) for e in experiments)} "
+                f"window(s), against a position noise of {sigma_um} um; nothing is written (a sensor at its rail, "
+                "a wrong scale factor or offset, or a noise level stated too small?)"
+            )
         cov = covariance(problem, w_opt)
         theta = w_opt[: len(free)]
         threshold = float(stats.chi2.ppf(settings.level, 1)) * max(1.0, chi2_red)
