@@ -95,8 +95,6 @@ class ContactDesign(HtmlDisplay, Record):
     M_paper)^(1/p)`` (above 1: the plan is better by the D-criterion).
     """
 
-    json_strict = True
-
     valve: str
     free: tuple[str, ...]
     criterion: str

@@ -69,8 +69,6 @@ class ImportProvenance(Record):
 class ImportStageResult(Record):
     """``import.json``: what became of each channel of a rig recording, and the provenance."""
 
-    json_strict = True
-
     summary: ImportSummary = entry(inline=True)
     provenance: ImportProvenance
 
@@ -307,7 +305,6 @@ class PumpStageResult(Record):
     held at the parameter set's value, the nominal runs and the calibrated values used."""
 
     json_indent = 1
-    json_strict = True
 
     predictions: Propagation = entry(inline=True)
     groups: tuple[PumpGroup, ...]
