@@ -82,7 +82,7 @@ def test_design_cd_from_a_fit_file(planned, capsys, tmp_path):
         ([SHIPPED, "--points", "3"], "--points"),
         ([SHIPPED, "--flow-max", "0.01"], "--flow-max"),
         ([SHIPPED, "--fit", REPO / "datasets" / "refractive_index.toml"], "not a Cd fit"),
-        ([SHIPPED, "--fit", REPO / "no_such_fit.json"], "cannot read"),
+        ([SHIPPED, "--fit", REPO / "no_such_fit.json"], "no such Cd fit"),
         ([SHIPPED, "--set", "condition.speed=600 rpm"], "parameter keys only"),
     ],
 )
@@ -124,7 +124,7 @@ def test_design_contact_answers_seat_and_stop(capsys, tmp_path):
         (["--valve", "delivery", "--revolutions", "0"], "revolutions"),
         (["--valve", "delivery", "--free", "k_seat,k_sat"], "k_sat"),
         (["--valve", "delivery", "--free", "k_seat,c_seat", "--target", "k_stop"], "k_stop"),
-        (["--valve", "delivery", "--fit", REPO / "no_such_fit.json"], "cannot read"),
+        (["--valve", "delivery", "--fit", REPO / "no_such_fit.json"], "no such contact fit"),
         (["--valve", "delivery", "--candidates", REPO / "datasets" / "refractive_index.toml"], "unknown key"),
     ],
 )

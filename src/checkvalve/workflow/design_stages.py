@@ -10,25 +10,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from checkvalve.errors import DatasetError
 from checkvalve.io.ownership import check_result_folder, write_result_set
 from checkvalve.parameters import load_parameters
+from checkvalve.schemas.strict import read_record
 from checkvalve.workflow.stages import CalibrationRun
 
 __all__ = ["plan_cd", "plan_contact"]
-
-
-def _read_result(path: str | Path, record_type, what: str):
-    """A result file read back as its record; a missing or malformed file is a one-line DatasetError."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
-    try:
-        return record_type.from_json(text)
-    except DatasetError as exc:
-        raise DatasetError(f"{path}: not a {what}: {exc}") from None
 
 
 def plan_cd(
@@ -98,7 +85,7 @@ def plan_cd(
     pset = load_parameters(overlays=overlays, sets=sets)
     data = load_bench_data(bench) if bench is not None else None
     if fit is not None:
-        estimate = _read_result(fit, CdStageResult, "Cd fit (cd_fit.json)").fit
+        estimate = read_record(fit, CdStageResult, "Cd fit (cd_fit.json)").fit
     elif data is not None:
         estimate = fit_discharge_coefficient(data, pset)
     else:
@@ -174,7 +161,7 @@ def plan_contact(
     out = Path(out_dir) if out_dir is not None else Path("reports") / "design" / "contact" / valve
     check_result_folder(out, "calibrate design contact", force)
     pset = load_parameters(overlays=overlays, sets=sets)
-    estimate = _read_result(fit, ContactStageResult, "contact fit (contact_fit.json)").fit if fit else None
+    estimate = read_record(fit, ContactStageResult, "contact fit (contact_fit.json)").fit if fit else None
     result = design_contact(
         valve,
         pset,
