@@ -33,6 +33,8 @@ def test_contact_writes_results_and_an_overlay(capsys, tmp_path, trace_file):
     assert "rpm" in text
     assert re.search(r"^  k_seat .*\]  identifiable  \[N/m\]$", text, re.MULTILINE), text  # the verdict column
     assert "profile k_seat" in err  # progress while the profiles run
+    # one seat window in one revolution: the seating repeatability is assumed, and the table says so
+    assert "seating repeatability, seat (1 window(s)): 2 um, assumed: one window cannot show its scatter" in text
     names = sorted(p.name for p in out.iterdir())
     assert names == [
         ".checkvalve.json",
@@ -72,6 +74,7 @@ def test_bad_input(capsys, tmp_path, trace_file):
         ([], closed, "the delivery valve never opens in the data"),
         ([], tmp_path / "missing.h5", "no such file"),
         (["--revolutions", "0-x"], trace_file, "expected indices like 0,1 or 0-2"),
+        (["--seating-sigma", "-1"], trace_file, "--seating-sigma must be zero or positive [um], not -1.0"),
     ]
     for extra, path, message in cases:
         code, _, err = run(capsys, "contact", path, "--valve", "delivery", "--out", out, *extra)

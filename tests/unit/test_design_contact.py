@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -130,7 +131,9 @@ def test_plan_predicts_the_fitted_standard_errors_and_beats_the_paper(seat_desig
         for paper, dets in ((False, det_plan), (True, det_paper)):
             exps = prepare_experiments(planned_traces(d, seed, pset, paper=paper), "delivery", pset, SETTINGS)
             assert [e.revolutions for e in exps] == list((d.paper_plan if paper else d.plan).values())
-            fit = fit_contact(exps, pset, "delivery", FREE, SETTINGS, profiles=False)
+            # the design assumes the seating repeatability (settings.seating_sigma); so does this fit, where by
+            # default it estimates it from the windows' scatter (none in these SYNTHETIC traces: smaller errors)
+            fit = fit_contact(exps, pset, "delivery", FREE, replace(SETTINGS, seating_estimate=False), profiles=False)
             se = np.array([fit.estimate(n).stderr / (fit.estimate(n).value * math.log(10)) for n in FREE])
             dets.append(np.linalg.det(np.asarray(fit.correlation) * np.outer(se, se)))
             for n, s in zip(FREE, se, strict=True):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import sys
 from collections.abc import Sequence
 
@@ -179,7 +180,11 @@ def _cmd_contact(args) -> int:
         raise ParameterError("calibrate contact takes parameter keys only (no condition.* or solver.*)")
     if args.scale_factor is not None and not args.scale_factor > 0:
         raise ParameterError(f"--scale-factor must be positive, not {args.scale_factor}")
+    if not (args.seating_sigma >= 0 and math.isfinite(args.seating_sigma)):
+        raise ParameterError(f"--seating-sigma must be zero or positive [um], not {args.seating_sigma}")
     settings = ContactSettings(
+        seating_sigma=args.seating_sigma * 1e-6,
+        seating_estimate=not args.assume_seating,
         revolutions=_revolution_list(args.revolutions),
         phase_average=args.phase_average,
         phases=args.phases,

@@ -138,6 +138,19 @@ def build_parser() -> argparse.ArgumentParser:
     ct.add_argument("--phases", choices=PHASES, default="firm", help="which samples are fitted (default firm)")
     ct.add_argument("--no-profiles", action="store_true", help="skip the profile likelihoods")
     ct.add_argument(
+        "--seating-sigma",
+        type=float,
+        default=2.0,
+        metavar="UM",
+        help="seating repeatability assumed where the windows cannot measure it (one window of a contact), "
+        "sd [um] (default 2; 0: no seating term)",
+    )
+    ct.add_argument(
+        "--assume-seating",
+        action="store_true",
+        help="use --seating-sigma in every window instead of estimating it from the windows' scatter",
+    )
+    ct.add_argument(
         "--mask-invalid",
         action="store_true",
         help="leave invalid samples (NaN: dropouts, saturation, DAQ gaps) and positions beyond the valve's travel "

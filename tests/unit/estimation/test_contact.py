@@ -7,6 +7,7 @@ import pytest
 
 from checkvalve.errors import DatasetError, EstimationError, ParameterError
 from checkvalve.estimation.contact import ContactSettings, fit_contact, prepare_experiment, prepare_experiments
+from checkvalve.estimation.contact.experiment import with_seating_errors
 from checkvalve.io import Traces, read_traces
 from checkvalve.parameters import load_condition, load_parameters
 from checkvalve.simulation import PumpSimulator
@@ -85,12 +86,47 @@ def test_unseen_traces_other_values_arbitrary_phase(unseen):
     assert r.experiments[0].crank.rpm == pytest.approx(593.5, rel=1e-6)
 
 
-def test_a_stiff_seat_is_only_a_lower_bound(simulator):
+def test_a_stiff_seat_is_only_a_lower_bound_against_an_assumed_seating_repeatability(simulator):
     traces = synthetic(simulator, noise_x=3e-6, noise_p=3e3, seed=3)
-    r = fit(traces, "inlet", profiles=True, free=("k_seat", "c_seat"))
+    assumed = ContactSettings(seating_estimate=False)  # 2 um per window, not measured from the windows
+    r = fit(traces, "inlet", assumed, profiles=True, free=("k_seat", "c_seat"))
     k = r.estimate("k_seat")
     assert k.identifiability in ("lower_bound_only", "not_identifiable")
     assert k.bound is None or k.bound < 1e9
+    assert [(t.contact, t.sigma_um, t.estimated) for t in r.record.seating] == [("seat", 2.0, False)]
+
+
+def test_noise_free_recovery_to_1e_3_with_the_seating_term_measured(simulator, pset):
+    """Two delivery seat windows (three revolutions recorded), default settings: the windows show no scatter,
+    so the seating term is off and nothing moves the optimum along the k-c ridge."""
+    r = fit(synthetic(simulator, revolutions=3), "delivery", free=("k_seat", "c_seat"))
+    seat = next(t for t in r.record.seating if t.contact == "seat")
+    assert (seat.windows, seat.estimated, seat.sigma_um) == (2, True, 0.0)
+    for name in ("k_seat", "c_seat"):
+        assert r.estimate(name).value == pytest.approx(getattr(pset.delivery, name), rel=1e-3)
+        assert r.estimate(name).dof is None  # no estimated seating share: a known variance
+
+
+def test_seating_scatter_is_measured_from_the_windows(simulator, pset):
+    """Four delivery seat windows (five revolutions, 3 um / 3 kPa noise, seed 21), each seating off by a
+    load-proportional error of 2 um sd (seed 22): the repeatability the windows show is estimated and the
+    stiffness's error carries it with its few degrees of freedom (how often such intervals hold the truth is
+    ``benchmarks/bench_coverage.py --only contact --seating 2``'s to measure, not one seed's)."""
+    traces = synthetic(simulator, revolutions=5, noise_x=3e-6, noise_p=3e3, seed=21)
+    e = prepare_experiment(traces, "delivery", pset, ContactSettings(), "five revolutions")
+    free = ("k_seat", "c_seat")
+    plain = fit_contact([e], pset, "delivery", free, profiles=True)
+    errors = np.random.default_rng(22).normal(0.0, 2e-6, len(e.windows))  # SYNTHETIC seatings, 2 um sd
+    scattered = fit_contact([with_seating_errors(e, pset, "delivery", errors)], pset, "delivery", free, profiles=True)
+    seat = next(t for t in scattered.record.seating if t.contact == "seat")
+    assert seat.windows == 4 and seat.estimated and 0.5 < seat.sigma_um < 4.0
+    k, k_plain = scattered.estimate("k_seat"), plain.estimate("k_seat")
+    assert k.stderr > 3 * k_plain.stderr  # the scatter widens the interval of the stiffness it is confounded with
+    assert 1.0 < k.dof < 10.0  # Welch-Satterthwaite: the seating share has 4 - 1 degrees of freedom
+    assert plain.record.seating[0].sigma_um < 0.25  # without the errors, the windows scatter as their noise makes them
+    (lo, hi), (lo_plain, hi_plain) = k.ci95_profile, k_plain.ci95_profile
+    # the profile's threshold is Student's t quantile squared: wider than the stderr ratio alone makes it
+    assert (hi - lo) / (hi_plain - lo_plain) > 1.1 * k.stderr / k_plain.stderr
 
 
 def test_phase_averaging(simulator):

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -22,7 +22,15 @@ from checkvalve.parameters import ParameterSet
 from checkvalve.physics.kinematics import circle_area
 from checkvalve.physics.valve import spring_force
 
-__all__ = ["Window", "Experiment", "Rejected", "prepare_experiment", "prepare_experiments", "load_shape"]
+__all__ = [
+    "Window",
+    "Experiment",
+    "Rejected",
+    "prepare_experiment",
+    "prepare_experiments",
+    "load_shape",
+    "with_seating_errors",
+]
 
 _PRESSURE_SIGMA_FLOOR = 300.0  # Pa: the interpolation error of 10 kHz pressures near valve events
 _POSITION_SIGMA_FLOOR = 1e-7  # m
@@ -424,6 +432,43 @@ def load_shape(e: Experiment, win: Window, pset: ParameterSet, valve: str) -> np
     sl = slice(win.start, win.stop + 1)
     push = np.abs(e.dP[sl] * circle_area(d.d_valve) + spring_force(e.position[sl], d.k_spring, d.x_preload))
     return push / max(float(np.max(push)), 1e-12)
+
+
+def with_seating_errors(e: Experiment, pset: ParameterSet, valve: str, errors) -> Experiment:
+    """``e`` with each window's position off by its own load-proportional seating error (the fit's seating term).
+
+    The forward model of the seating term (package docstring): window ``i``'s measured positions plus
+    ``errors[i]`` times its :func:`load_shape`. For SYNTHETIC data of a disc that does not seat the same way
+    each time (the tests and ``benchmarks/bench_coverage.py --seating`` draw the errors).
+
+    Parameters
+    ----------
+    e : Experiment
+        The prepared file.
+    pset : checkvalve.parameters.ParameterSet
+        The parameter set (disc diameter, spring stiffness and preload).
+    valve : str
+        ``"inlet"`` or ``"delivery"``.
+    errors : array_like
+        One seating error per window of ``e`` [m], in the order of ``e.windows``.
+
+    Returns
+    -------
+    Experiment
+        A copy of ``e`` with the positions changed inside its windows.
+
+    Raises
+    ------
+    ValueError
+        If ``errors`` does not have one entry per window.
+    """
+    errors = np.asarray(errors, dtype=float)
+    if errors.shape != (len(e.windows),):
+        raise ValueError(f"one seating error per window: {len(e.windows)} windows, errors of shape {errors.shape}")
+    x = e.position.copy()
+    for err, win in zip(errors, e.windows, strict=True):
+        x[win.start : win.stop + 1] += err * load_shape(e, win, pset, valve)
+    return replace(e, position=x)
 
 
 def _floor(name: str) -> float:

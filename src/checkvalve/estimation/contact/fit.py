@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
@@ -11,11 +12,12 @@ import numpy as np
 from scipy import stats
 
 from checkvalve.errors import EstimationError, ParameterError
-from checkvalve.estimation.contact.experiment import Experiment
+from checkvalve.estimation.contact.experiment import Experiment, load_shape
 from checkvalve.estimation.contact.result import (
     ContactFit,
     ContactFitRecord,
     ExperimentRecord,
+    SeatingRecord,
     estimate_from_profile,
 )
 from checkvalve.estimation.contact.settings import (
@@ -28,6 +30,8 @@ from checkvalve.estimation.contact.settings import (
 from checkvalve.estimation.contact.transcription import build_problem, covariance
 from checkvalve.estimation.profile import profile_likelihood
 from checkvalve.parameters import ParameterSet
+from checkvalve.uncertainty.gum import welch_satterthwaite
+from checkvalve.uncertainty.random_effects import between_variance
 
 __all__ = ["fit_contact", "MAX_CHI2_REDUCED"]
 
@@ -117,7 +121,11 @@ def fit_contact(
                 f"{len(e.windows)} window(s): a trace stuck at its rail, which the model cannot describe"
             )
     t_start = time.perf_counter()
-    problem = build_problem(experiments, pset, valve, free, settings)
+    windows = Counter(w.contact for e in experiments for w in e.windows)
+    estimated = {c for c, n in windows.items() if n >= 2 and settings.seating_estimate and settings.seating_sigma > 0}
+    # the windows of an estimated contact are first fitted without the term: their scatter gives its sigma
+    seating = {c: 0.0 if c in estimated else settings.seating_sigma for c in windows}
+    problem = build_problem(experiments, pset, valve, free, settings, seating)
     flat = pset.flat()
     theta0 = np.array(
         [
@@ -128,11 +136,18 @@ def fit_contact(
         ]
     )
     theta0 = np.clip(theta0, problem.lbx[: len(free)], problem.ubx[: len(free)])
-    sol, w_opt, status, iters = problem.solve(problem.w0_builder(theta0))
+    sol, w_opt, status, iters = _solved(problem, problem.w0_builder(theta0))
+    found = {c: _seating_scatter(problem, w_opt, experiments, pset, valve, c) for c in estimated}
+    noise_only, scatter_windows = None, 0  # the covariance without the estimated seating term, and its windows
+    if any(v > 0 for v in found.values()):  # refit with the seating term the windows' scatter calls for
+        noise_only = covariance(problem, w_opt)
+        scatter_windows = min(windows[c] for c, v in found.items() if v > 0)
+        seating.update(found)
+        problem = build_problem(experiments, pset, valve, free, settings, seating)
+        sol, w_opt, status, more = _solved(problem, problem.w0_builder(theta0), iters)
+        iters += more
     n_samples = sum(e.n_fitted for e in experiments)
     for restart in range(_MAX_RESTARTS + 1):
-        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-            raise EstimationError(f"IPOPT did not solve the contact fit: {status} after {iters} iterations")
         misfit, prior = (np.asarray(v).ravel() for v in problem.objective_parts(w_opt))
         f_opt = float(misfit[0] + np.sum(prior))
         chi2_red = float(misfit[0]) / max(n_samples - len(free), 1)
@@ -146,9 +161,10 @@ def fit_contact(
             )
         cov = covariance(problem, w_opt)
         theta = w_opt[: len(free)]
-        threshold = float(stats.chi2.ppf(settings.level, 1)) * max(1.0, chi2_red)
+        threshold = _threshold(settings.level, math.inf, chi2_red)
         estimates, better = [], None
         for j, name in enumerate(free):
+            dof = math.inf if noise_only is None else _effective_dof(cov[j, j], noise_only[j, j], scatter_windows)
             contact = name.rsplit("_", 1)[-1]
             unseen = contact in ("seat", "stop") and not any(
                 w.contact in (contact, "switched") for e in experiments for w in e.windows
@@ -170,7 +186,7 @@ def fit_contact(
                         sol,
                         w_opt,
                         j,
-                        threshold,
+                        _threshold(settings.level, dof, chi2_red),
                         first_step=first,
                         step=settings.profile_step,
                         max_steps=settings.profile_max_steps,
@@ -184,14 +200,16 @@ def fit_contact(
                 )
                 if best is not None and (better is None or best[0] < better[0]):
                     better = best
-                est = estimate_from_profile(name, theta[j], cov[j, j], prof, threshold, free)
+                est = estimate_from_profile(
+                    name, theta[j], cov[j, j], prof, _threshold(settings.level, dof, chi2_red), free, dof
+                )
             estimates.append(est)
         # a profile that went below the optimum found a better one: start again from there
         if better is None or better[0] > f_opt - _RESTART_FRACTION * threshold or restart == _MAX_RESTARTS:
             break
         if progress is not None:
             progress(f"a profile point lowers the objective by {f_opt - better[0]:.3g}: refitting from it")
-        sol, w_opt, status, more = problem.solve(better[1])
+        sol, w_opt, status, more = _solved(problem, better[1], iters)
         iters += more
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -228,6 +246,7 @@ def fit_contact(
             iterations=iters,
             n_samples=n_samples,
             n_windows=sum(len(e.windows) for e in experiments),
+            seating=tuple(SeatingRecord(c, n, seating[c] * 1e6, c in estimated) for c, n in sorted(windows.items())),
             wall_time_s=time.perf_counter() - t_start,
             experiments=tuple(ExperimentRecord.of(e) for e in experiments),
         ),
@@ -236,3 +255,60 @@ def fit_contact(
         fitted_positions=tuple(fitted),
         settings=settings,
     )
+
+
+def _solved(problem, w0: np.ndarray, before: int = 0):
+    """IPOPT from ``w0``: ``(sol, w, status, iterations)``; an :class:`EstimationError` if it does not solve
+    (``before``: the iterations of earlier solves of the same fit, for the message)."""
+    sol, w, status, iters = problem.solve(w0)
+    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+        raise EstimationError(f"IPOPT did not solve the contact fit: {status} after {before + iters} iterations")
+    return sol, w, status, iters
+
+
+def _seating_scatter(problem, w: np.ndarray, experiments, pset: ParameterSet, valve: str, contact: str) -> float:
+    """The seating repeatability [m] the windows of ``contact`` show at the fit ``w`` (made without their term).
+
+    Each window's residual projected on its load shape (:func:`load_shape`) is its seating error, with
+    the variance the position noise gives it; the scatter of these beyond that variance (DerSimonian-
+    Laird, :func:`~checkvalve.uncertainty.random_effects.between_variance`) is the repeatability. Their
+    common part is no scatter: the fitted stiffness takes it (it is how the seated disc yields under load).
+    """
+    model = np.asarray(problem.residual_fn(w)).ravel()
+    errors, variances, at = [], [], 0
+    for e in experiments:
+        for win in e.windows:
+            n = win.intervals + 1
+            if win.contact == contact:
+                shape = load_shape(e, win, pset, valve)
+                norm = float(shape @ shape)
+                errors.append(float((e.position[win.start : win.stop + 1] - model[at : at + n]) @ shape) / norm)
+                variances.append(e.sigma_x**2 / norm)
+            at += n
+    return math.sqrt(between_variance(errors, variances))
+
+
+def _effective_dof(var_total: float, var_noise: float, windows: int) -> float:
+    """Welch-Satterthwaite degrees of freedom of a variance whose seating share was estimated from ``windows``.
+
+    ``var_total`` is the parameter's variance with the estimated seating term, ``var_noise`` without it (its
+    share from the position noise, known: infinite degrees of freedom); the rest, the seating's share, has
+    the ``windows - 1`` of the scatter it came from: ``(windows - 1) (var_total / var_seating)^2``.
+
+    References
+    ----------
+    JCGM 100:2008 (GUM), Eq. (G.2b).
+    """
+    var_seating = var_total - var_noise
+    if not (math.isfinite(var_total) and var_seating > 0):
+        return math.inf
+    return welch_satterthwaite(
+        math.sqrt(var_total), [math.sqrt(max(var_noise, 0.0)), math.sqrt(var_seating)], [math.inf, windows - 1]
+    )
+
+
+def _threshold(level: float, dof: float, chi2_red: float) -> float:
+    """The profile's delta chi-square at ``level``: Student's t quantile with ``dof`` degrees of freedom,
+    squared (the chi-square quantile with one degree of freedom when infinite), times the reduced
+    chi-square if above one."""
+    return float(stats.t.ppf(0.5 + level / 2, dof)) ** 2 * max(1.0, chi2_red)

@@ -18,6 +18,7 @@ __all__ = [
     "ParameterEstimate",
     "ContactFit",
     "ContactFitRecord",
+    "SeatingRecord",
     "ExperimentRecord",
     "WindowRecord",
     "RejectedRecord",
@@ -38,6 +39,9 @@ class ParameterEstimate(Record):
     bound: float | None
     profile: tuple[tuple[float, float], ...] = ()  # (value, delta chi-square)
     note: str = ""
+    #: effective degrees of freedom of the standard error (Welch-Satterthwaite, where a seating term was
+    #: estimated from the windows' scatter; its profile threshold is Student's t quantile squared); None: infinite
+    dof: float | None = None
 
 
 @dataclass(frozen=True)
@@ -57,6 +61,16 @@ class RejectedRecord(Record):
     reason: str
     count: int
     runs: tuple[tuple[int, int], ...]
+
+
+@dataclass(frozen=True)
+class SeatingRecord(Record):
+    """The seating term of one contact's windows: its standard deviation and whether the data gave it."""
+
+    contact: str  # "seat", "stop" or "switched"
+    windows: int
+    sigma_um: float  # 0: no seating term in these windows
+    estimated: bool  # from the scatter of the windows (two or more); else the assumed seating_sigma
 
 
 @dataclass(frozen=True)
@@ -120,6 +134,7 @@ class ContactFitRecord(Record):
     n_windows: int
     wall_time_s: float
     experiments: tuple[ExperimentRecord, ...]
+    seating: tuple[SeatingRecord, ...] = ()
 
     def estimate(self, name: str) -> ParameterEstimate:
         """The estimate of the free parameter ``name`` as the file keeps it.
@@ -224,6 +239,13 @@ class ContactFit(HtmlDisplay, Recorded):
             if p.note:
                 out.append(f"  {'':10s}{p.note}")
         out.append(f"\n  rms residual {self.record.rms_residual_um:.2f} um, reduced chi-square {self.chi2_reduced:.3f}")
+        for t in self.record.seating:
+            how = (
+                "from the scatter of the windows"
+                if t.estimated
+                else "assumed" + (": one window cannot show its scatter" if t.windows < 2 else "")
+            )
+            out.append(f"  seating repeatability, {t.contact} ({t.windows} window(s)): {t.sigma_um:.3g} um, {how}")
         for a, b, r in self.correlated_pairs:
             out.append(f"  strongly correlated: {a} and {b} ({r:+.3f})")
         return "\n".join(out)
@@ -267,7 +289,7 @@ for _name in _RECORD_ATTRIBUTES:
     setattr(ContactFit, _name, property(attrgetter(f"record.{_name}"), doc=f"``record.{_name}``."))
 
 
-def estimate_from_profile(name, theta_j, var_j, profile, threshold, free=()) -> ParameterEstimate:
+def estimate_from_profile(name, theta_j, var_j, profile, threshold, free=(), dof=math.inf) -> ParameterEstimate:
     """The estimate of ``name`` from its NLP coordinate, its Gauss-Newton variance and its profile (verdict).
 
     Parameters
@@ -287,6 +309,8 @@ def estimate_from_profile(name, theta_j, var_j, profile, threshold, free=()) -> 
         The delta chi-square [-] whose crossings bound the 95 % profile interval.
     free : sequence of str
         Names of the free parameters, in NLP order (to name the ones pinned at a search bound).
+    dof : float, optional
+        Effective degrees of freedom of the standard error (infinite: a known variance).
 
     Returns
     -------
@@ -300,8 +324,9 @@ def estimate_from_profile(name, theta_j, var_j, profile, threshold, free=()) -> 
     unit = FREE_PARAMETERS[name].unit
     sd_theta = math.sqrt(var_j) if var_j >= 0 and math.isfinite(var_j) else math.inf
     stderr = value * math.log(10.0) * sd_theta if FREE_PARAMETERS[name].scale == "log" else sd_theta * LINEAR_UNIT
+    nu = float(dof) if math.isfinite(dof) else None
     if not profile:
-        return ParameterEstimate(name, value, unit, stderr, (None, None), "not_profiled", None)
+        return ParameterEstimate(name, value, unit, stderr, (None, None), "not_profiled", None, dof=nu)
     (lo, pinned_lo), (hi, pinned_hi) = crossing(profile, threshold, -1), crossing(profile, threshold, +1)
     voided = [
         f"the profile rises {side} only with {', '.join(free[k] for k in pinned)} at its search bound: "
@@ -319,4 +344,4 @@ def estimate_from_profile(name, theta_j, var_j, profile, threshold, free=()) -> 
     else:
         verdict, bound = "not_identifiable", None
     pts = tuple((float(value_of(name, t)), float(d)) for t, d, _ in profile)
-    return ParameterEstimate(name, value, unit, stderr, ci, verdict, bound, pts, "; ".join(voided))
+    return ParameterEstimate(name, value, unit, stderr, ci, verdict, bound, pts, "; ".join(voided), nu)

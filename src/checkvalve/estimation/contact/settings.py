@@ -78,7 +78,11 @@ class ContactSettings:
         Standard uncertainty of the measured position [m]; None: estimated from the data
         (:func:`~checkvalve.estimation.screening.noise_std`, at least 0.1 um).
     seating_sigma : float, optional
-        Standard deviation of the per-window, load-proportional seating error [m]; 0: no seating term.
+        Standard deviation of the per-window, load-proportional seating error [m] assumed where the data
+        cannot measure it (a contact with one window, or ``seating_estimate`` false); 0: no seating term.
+    seating_estimate : bool, optional
+        For a contact with two or more windows, estimate the seating repeatability from the scatter of
+        the windows instead of assuming ``seating_sigma``.
     pressure_sigma : float or None, optional
         Standard uncertainty of the pressure difference [Pa]; None: estimated from the data (at least
         300 Pa).
@@ -123,6 +127,7 @@ class ContactSettings:
     margin_sigmas: float = 3.0
     position_sigma: float | None = None  # m; default estimated from the data
     seating_sigma: float = 2e-6  # m: repeatability of the seated position under load (docstring); 0: none
+    seating_estimate: bool = True  # from the windows' scatter where a contact has two or more windows
     pressure_sigma: float | None = None  # Pa, of the pressure difference; default estimated
     prior_decades: float = 3.0
     max_iter: int = 500

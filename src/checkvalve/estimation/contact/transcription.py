@@ -5,7 +5,7 @@ The transcription is described in the package docstring of :mod:`checkvalve.esti
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import casadi as ca
@@ -146,7 +146,12 @@ def _interval_function(f_model, nsub: int, h: float, n_theta: int, psym_of) -> c
 
 
 def build_problem(
-    experiments: Sequence[Experiment], pset: ParameterSet, valve: str, free: Sequence[str], settings: ContactSettings
+    experiments: Sequence[Experiment],
+    pset: ParameterSet,
+    valve: str,
+    free: Sequence[str],
+    settings: ContactSettings,
+    seating: Mapping[str, float] | None = None,
 ):
     """Transcribe the contact fit over every window of ``experiments`` into an NLP (package docstring).
 
@@ -169,7 +174,11 @@ def build_problem(
         Free parameters, keys of :data:`~checkvalve.estimation.contact.settings.FREE_PARAMETERS`, in the
         order of the unknowns.
     settings : ContactSettings
-        Substeps, seating term, prior width, IPOPT limits, search bounds, ``contact_width``.
+        Substeps, prior width, IPOPT limits, search bounds, ``contact_width``.
+    seating : mapping of str to float or None, optional
+        Standard deviation of the seating term [m] by window contact (``"seat"``, ``"stop"``,
+        ``"switched"``); 0 or missing: no seating term in those windows. None: ``settings.seating_sigma``
+        in every window.
 
     Returns
     -------
@@ -192,6 +201,8 @@ def build_problem(
     """
     names = parameter_names(pset)
     flat = pset.flat()
+    if seating is None:
+        seating = {c: settings.seating_sigma for c in ("seat", "stop", "switched")}
     p_base = np.array([flat[k] for k in names[:-3]] + [0.0, 0.0, 0.0])  # condition entries: unused here
     n_theta = len(free)
     keys = {n: (FREE_PARAMETERS[n].key or "").format(v=valve) for n in free}
@@ -232,14 +243,15 @@ def build_problem(
             offset = theta[j_offset] * LINEAR_UNIT if j_offset is not None else 0.0
             measured = ca.DM(e.position[a : b + 1]).T - offset
             predicted = X[0, :] * _X_SCALE
-            if settings.seating_sigma > 0:  # um, times the window's normalised load
-                seating = ca.MX.sym("seating")
-                blocks.append(seating)
-                predicted = predicted + seating * LINEAR_UNIT * ca.DM(load_shape(e, win, pset, valve)).T
-                misfit = misfit + (seating * LINEAR_UNIT / settings.seating_sigma) ** 2
+            sigma_s = seating.get(win.contact, 0.0)
+            if sigma_s > 0:  # um, times the window's normalised load
+                s_win = ca.MX.sym("seating")
+                blocks.append(s_win)
+                predicted = predicted + s_win * LINEAR_UNIT * ca.DM(load_shape(e, win, pset, valve)).T
+                misfit = misfit + (s_win * LINEAR_UNIT / sigma_s) ** 2
             misfit = misfit + ca.sumsqr((predicted - measured) / e.sigma_x)
             model_pos.append(predicted.T + offset)
-            inits.append((e, win, h))
+            inits.append((e, win, h, sigma_s > 0))
     theta_prior = np.array([theta_of(n, flat[keys[n]]) if keys[n] else 0.0 for n in free])
     prior_sigma = np.array([settings.prior_decades if FREE_PARAMETERS[n].scale == "log" else 100.0 for n in free])
     prior_terms = ((theta - ca.DM(theta_prior)) / ca.DM(prior_sigma)) ** 2
@@ -268,7 +280,7 @@ def build_problem(
     H_num = ca.Function("H", [w], [H])(np.zeros(n_w))
     return Problem(
         solver=solver,
-        w0_builder=_initialiser(inits, interval, nsub, n_theta, settings.seating_sigma > 0),
+        w0_builder=_initialiser(inits, interval, nsub, n_theta),
         n_theta=n_theta,
         lbx=lbx,
         ubx=ubx,
@@ -282,7 +294,7 @@ def build_problem(
     )
 
 
-def _initialiser(inits, interval, nsub, n_theta, seating: bool):
+def _initialiser(inits, interval, nsub, n_theta):
     """``w0(theta)``: the windows simulated forward with the same discretisation (a feasible start)."""
     solvers = {}
     for key, fn in interval.items():
@@ -298,7 +310,7 @@ def _initialiser(inits, interval, nsub, n_theta, seating: bool):
 
     def build(theta: np.ndarray) -> np.ndarray:
         parts = [theta]
-        for e, win, h in inits:
+        for e, win, h, seating in inits:
             a, N = win.start, win.intervals
             rf = solvers[(win.contact, h)]
             X = np.zeros((2, N + 1))
