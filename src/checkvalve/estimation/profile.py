@@ -31,6 +31,8 @@ def profile_likelihood(
     display: Callable[[float], float] = float,
     progress: Callable[[str], None] | None = None,
     at_bound: float = 0.01,
+    flat_points: int = 3,
+    flat_rise: float = 0.01,
 ):
     """Delta chi-square of the misfit plus the other priors, stepping out from the optimum each way.
 
@@ -42,7 +44,11 @@ def profile_likelihood(
 
     The first step is ``first_step`` (the caller gives e.g. half the Gauss-Newton standard error); it
     doubles while the profile stays flat, up to four times ``step``, for at most ``max_steps`` points
-    a side, and a side ends once the rise passes 1.5 ``threshold``. Each point records the other
+    a side, and a side ends once the rise passes 1.5 ``threshold``, or once the profile is flat there:
+    ``flat_points`` points in a row at the full step (``4 step``), each within ``flat_rise`` times
+    ``threshold`` of the point before it and all below ``threshold``: taken as a parameter the data do not
+    bound on that side (no crossing there), which is what the points out to the search bound give for the
+    stop parameters of the shipped fits, at a fraction of the solves. Each point records the other
     parameters that lie within ``at_bound`` of a search bound there (see :func:`crossing`). ``display``
     turns a coordinate into the value shown by ``progress``.
 
@@ -74,6 +80,11 @@ def profile_likelihood(
         ``progress(message)`` called after each point; None: silent.
     at_bound : float, optional
         Distance to a search bound [theta scale] within which another parameter counts as pinned.
+    flat_points : int, optional
+        Points in a row at the full step, each changing the profile by less than ``flat_rise`` times
+        ``threshold``, that end a side as flat; 0: a side goes on to its search bound.
+    flat_rise : float, optional
+        The largest change between two such points, as a fraction of ``threshold``.
 
     Returns
     -------
@@ -97,7 +108,7 @@ def profile_likelihood(
     for direction in (-1.0, 1.0):
         w_prev, lam_x, lam_g = w_opt.copy(), np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()
         delta_theta = first_step * direction
-        value, last = float(w_opt[j]), 0.0
+        value, last, flat = float(w_opt[j]), 0.0, 0
         for _ in range(max_steps):
             bound = problem.lbx[j] if direction < 0 else problem.ubx[j]
             if (value - bound) * direction >= 0:
@@ -129,6 +140,11 @@ def profile_likelihood(
             if progress is not None:
                 progress(f"profile {name}: {display(value):.4g} -> delta chi2 {delta:.3g}")
             if delta > threshold * 1.5:
+                break
+            at_full_step = abs(delta_theta) >= 4.0 * step
+            flat = flat + 1 if at_full_step and abs(delta - last) < flat_rise * threshold and delta < threshold else 0
+            if flat_points and flat >= flat_points:
+                log.info("profile of %s: flat for %d points up to %g; side ends", name, flat, value)
                 break
             if delta - last < 0.25 * threshold:  # flattish: widen the step
                 delta_theta = min(abs(delta_theta) * 2.0, 4.0 * step) * direction

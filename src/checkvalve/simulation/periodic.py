@@ -18,7 +18,10 @@ positions and velocities) forget their initial values within one revolution (mul
   neglected multipliers (about 1e-3 per iteration), so three or four revolutions suffice.
 
 The Jacobian is reused while the residual falls by at least :data:`_REFRESH_RATIO` per iteration
-and recomputed otherwise.
+and recomputed otherwise. A nearby problem (a Monte Carlo draw about a nominal solution) may start
+from the nominal's Jacobian (``jacobian_guess``): the slow multipliers change little with the
+parameters, the same test recomputes it when they do, and the converged state meets the same
+tolerances; a sensitivity solve costs about as much as three revolutions.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from checkvalve.parameters import OperatingCondition, ParameterSet
 from checkvalve.physics.kinematics import circle_area, displaced_volume
 from checkvalve.simulation.integrate import RevolutionIntegrator
 
-__all__ = ["PeriodicSolution", "cyclic_steady_state", "initial_guess"]
+__all__ = ["PeriodicSolution", "cyclic_steady_state", "initial_guess", "slow_jacobian"]
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +70,8 @@ class PeriodicSolution:
     #: mean load pressure over the periodic revolution minus its target [Pa] (None without target)
     load_pressure_error: float | None
     wall_time: float
+    #: the slow-direction Jacobian last used (``jacobian_guess`` of a nearby problem's solve)
+    jacobian: np.ndarray | None = None
 
 
 def initial_guess(pset: ParameterSet, condition: OperatingCondition) -> tuple[np.ndarray, float]:
@@ -121,6 +126,29 @@ def initial_guess(pset: ParameterSet, condition: OperatingCondition) -> tuple[np
     return np.array([P_load, P_load, 0.0, 0.0, 0.0, 0.0]), vo_area
 
 
+def slow_jacobian(integrator: RevolutionIntegrator, condition: OperatingCondition, p: np.ndarray, z: np.ndarray):
+    """The Jacobian :func:`cyclic_steady_state` iterates with: one revolution from ``z`` along ``P_load(0)``
+    (and ``ln (Cd A)_vo`` when ``condition`` sets a target load pressure).
+
+    Parameters
+    ----------
+    integrator : RevolutionIntegrator
+        The revolution integrator of the model.
+    condition : OperatingCondition
+        The operating condition (whether it fixes a target mean load pressure).
+    p : numpy.ndarray
+        The parameter vector, shape (n_p,), its ``condition.vo_area`` entry the ``(Cd A)_vo`` [m^2] at ``z``.
+    z : numpy.ndarray
+        State at top dead centre, shape (6,), SI.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (12, 1) or (12, 2): see :meth:`RevolutionIntegrator.sensitivity`.
+    """
+    return integrator.sensitivity(z, p, (_P_LOAD,), condition.load_pressure_mean is not None)
+
+
 def cyclic_steady_state(
     integrator: RevolutionIntegrator,
     pset: ParameterSet,
@@ -129,6 +157,7 @@ def cyclic_steady_state(
     z_guess: np.ndarray | None = None,
     vo_guess: float | None = None,
     progress: Callable[[int, float], None] | None = None,
+    jacobian_guess: np.ndarray | None = None,
 ) -> PeriodicSolution:
     """Solve for the periodic state at top dead centre (and ``(Cd A)_vo`` for a target pressure).
 
@@ -150,6 +179,9 @@ def cyclic_steady_state(
         Start ``(Cd A)_vo`` [m^2]; default :func:`initial_guess`.
     progress : callable or None, optional
         Called as ``progress(iteration, residual)`` after each revolution.
+    jacobian_guess : numpy.ndarray or None, optional
+        The :attr:`PeriodicSolution.jacobian` of a nearby problem with the same condition, used until the
+        residual stops falling by :data:`_REFRESH_RATIO` per iteration; default: computed at the start.
 
     Returns
     -------
@@ -179,7 +211,10 @@ def cyclic_steady_state(
         return q
 
     history: list[float] = []
-    jac = None
+    jac = jacobian_guess
+    columns = 1 + int(target is not None)
+    if jac is not None and np.shape(jac) != (12, columns):
+        raise ValueError(f"jacobian_guess has shape {np.shape(jac)}; this condition needs (12, {columns})")
     n_sens = 0
     converged = False
     g = None
@@ -188,7 +223,7 @@ def cyclic_steady_state(
         r = (zf - z) / STATE_SCALE
         g = (q[_MEAN_P_LOAD] / period - target) / 1e6 if target is not None else 0.0
         if jac is None or (len(history) > 1 and history[-1] > _REFRESH_RATIO * history[-2] and history[-1] > 1.0):
-            jac = integrator.sensitivity(z, params(theta), (_P_LOAD,), target is not None)
+            jac = slow_jacobian(integrator, condition, params(theta), z)
             n_sens += 1
         m = jac[:6, 0]
         if target is None:
@@ -228,4 +263,5 @@ def cyclic_steady_state(
         slow_correction=slow,
         load_pressure_error=(g * 1e6 if target is not None else None),
         wall_time=time.perf_counter() - start,
+        jacobian=jac,
     )

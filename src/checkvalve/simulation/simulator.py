@@ -307,6 +307,7 @@ class PumpSimulator:
         z_guess: np.ndarray | None = None,
         vo_guess: float | None = None,
         progress: Callable[[int, float], None] | None = None,
+        jacobian_guess: np.ndarray | None = None,
     ) -> SimulationResult:
         """The cyclic steady state of ``condition`` and its metrics (see :class:`SimulationResult`).
 
@@ -325,6 +326,9 @@ class PumpSimulator:
             Start ``(Cd A)_vo`` [m^2] when solving for a target load pressure.
         progress : callable or None, optional
             Called as ``progress(iteration, residual)`` after each Newton iteration.
+        jacobian_guess : numpy.ndarray or None, optional
+            A nearby solution's slow-direction Jacobian to start the iteration with
+            (:func:`~checkvalve.simulation.periodic.cyclic_steady_state`); default: computed.
 
         Returns
         -------
@@ -343,7 +347,9 @@ class PumpSimulator:
         Tables 1, 5 and 6 of the seed paper.
         """
         p = self.parameter_vector(condition)
-        sol = cyclic_steady_state(self.integrator, self.parameters, condition, p, z_guess, vo_guess, progress)
+        sol = cyclic_steady_state(
+            self.integrator, self.parameters, condition, p, z_guess, vo_guess, progress, jacobian_guess
+        )
         p = self.parameter_vector(condition, sol.vo_area)
         rev = self.integrator.revolution(sol.z0, p)
         outputs = self.evaluate_outputs(rev.z, rev.tau * condition.period, p)

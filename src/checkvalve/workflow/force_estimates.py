@@ -51,6 +51,8 @@ __all__ = [
     "trace_flow_forces",
     "model_flow_forces",
     "stiction_study",
+    "stiction_run",
+    "start_stiction_runs",
 ]
 
 
@@ -294,8 +296,34 @@ def _half_lift(angle: np.ndarray, x: np.ndarray, x_stop: float) -> float | None:
     return float(angle[i - 1] + f * (angle[i] - angle[i - 1]))
 
 
+def stiction_run(task: tuple):
+    """One film of Figure 16 (one executor task): ``task = (nominal, film)``, the stiction-free cyclic steady
+    state and the film thickness [m]; returns the cyclic steady state with stiction warm-started from the
+    nominal's, or the one-line reason it failed."""
+    from checkvalve.parameters.loader import with_values
+    from checkvalve.simulation.simulator import PumpSimulator
+
+    nominal, film = task
+    ps = with_values(nominal.parameters, {"valve.film_thickness": film}, "Figure 16")
+    ps = dataclasses.replace(ps, model=dataclasses.replace(ps.model, stiction=True))
+    try:
+        return PumpSimulator(ps).steady_state(nominal.condition, nominal.periodic.z0, nominal.periodic.vo_area)
+    except CheckvalveError as exc:  # recorded, not raised: one film failing leaves the others
+        return str(exc)
+
+
+def start_stiction_runs(nominal, executor, films: Sequence[float] = FIGURE16_FILMS_M) -> list:
+    """:func:`stiction_run` of each film submitted to ``executor`` (e.g. ahead of the Monte Carlo solves, so
+    that they overlap): the futures, for :func:`stiction_study`'s ``solved``."""
+    return [executor.submit(stiction_run, (nominal, h)) for h in films]
+
+
 def stiction_study(
-    nominal, experiment=None, films: Sequence[float] = FIGURE16_FILMS_M, synthetic: bool = False
+    nominal,
+    experiment=None,
+    films: Sequence[float] = FIGURE16_FILMS_M,
+    synthetic: bool = False,
+    solved: Sequence | None = None,
 ) -> StictionStudy:
     """The paper's Figure 16: the inlet valve's opening with stiction for a range of films ``films``.
 
@@ -309,6 +337,9 @@ def stiction_study(
         Minimum oil-film thicknesses ``h`` of Eq. (16) [m].
     synthetic : bool, optional
         Whether the measured record's file says it is synthetic (recorded, shown in the figure).
+    solved : sequence or None, optional
+        Per film, :func:`stiction_run`'s outcome (e.g. from the futures of :func:`start_stiction_runs`);
+        None: solved here, one after the other.
 
     Returns
     -------
@@ -321,9 +352,6 @@ def stiction_study(
     ----------
     Eq. (16), Section 5 and Figure 16 of the seed paper.
     """
-    from checkvalve.parameters.loader import with_values
-    from checkvalve.simulation.simulator import PumpSimulator
-
     t0 = time.perf_counter()
     pset, condition = nominal.parameters, nominal.condition
     x_stop = pset.inlet.x_stop
@@ -357,14 +385,9 @@ def stiction_study(
     free_run, free_lift = run(None, nominal)
     lifts = {"no stiction": free_lift}
     runs = []
-    for h in films:
-        ps = with_values(pset, {"valve.film_thickness": h}, "Figure 16")
-        ps = dataclasses.replace(ps, model=dataclasses.replace(ps.model, stiction=True))
-        try:
-            result = PumpSimulator(ps).steady_state(condition, nominal.periodic.z0, nominal.periodic.vo_area)
-            record, lift = run(h, result)
-        except CheckvalveError as exc:  # recorded, not raised: one film failing leaves the others
-            record, lift = run(h, None, str(exc))
+    for i, h in enumerate(films):
+        outcome = stiction_run((nominal, h)) if solved is None else solved[i]
+        record, lift = run(h, None, outcome) if isinstance(outcome, str) else run(h, outcome)
         if record.half_lift_deg is not None and free_run.half_lift_deg is not None:
             record = dataclasses.replace(record, delay_deg=record.half_lift_deg - free_run.half_lift_deg)
         runs.append(record)
@@ -411,7 +434,9 @@ def _experiments(calibrations: Sequence, valve: str, pset) -> tuple[dict, dict[s
     return found, why
 
 
-def estimate_forces(nominal: dict, calibrations: Sequence, say: Callable[[str], None] | None = None):
+def estimate_forces(
+    nominal: dict, calibrations: Sequence, say: Callable[[str], None] | None = None, stiction_solved=None
+):
     """The force estimates of the pump stage: per condition and valve, and Figure 16.
 
     Parameters
@@ -423,6 +448,8 @@ def estimate_forces(nominal: dict, calibrations: Sequence, say: Callable[[str], 
         conversion) of each valve.
     say : callable or None, optional
         Called with one-line progress messages.
+    stiction_solved : sequence or None, optional
+        Figure 16's runs if already started (:func:`start_stiction_runs`); None: solved here.
 
     Returns
     -------
@@ -458,7 +485,7 @@ def estimate_forces(nominal: dict, calibrations: Sequence, say: Callable[[str], 
         if say:
             say(f"Figure 16: {len(FIGURE16_FILMS_M)} cyclic steady states with stiction")
         exp, synthetic = measured["inlet"].get(FIGURE16_CONDITION, (None, False))
-        study = stiction_study(nominal[FIGURE16_CONDITION], exp, synthetic=synthetic)
+        study = stiction_study(nominal[FIGURE16_CONDITION], exp, synthetic=synthetic, solved=stiction_solved)
     smoothing = (
         f"a cubic Savitzky-Golay filter, its window the shortest whose noise floor ({_SIGMAS:g} standard "
         "deviations of the transient force from the position noise alone) is a tenth of the negligibility "

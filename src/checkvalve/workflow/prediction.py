@@ -14,9 +14,11 @@ independent of each other, so the GUM variance of a prediction is the sum of the
 
 - **Monte Carlo** (JCGM 101): ``samples`` draws of every ``u_g`` from one seeded generator, in the
   calling process; each draw is a parameter set whose cyclic steady state is solved (warm-started from
-  the nominal periodic state) by whichever executor is given; 2.5 % and 97.5 % quantiles.
+  the nominal periodic state and the nominal's slow-direction Jacobian) by whichever executor is given;
+  2.5 % and 97.5 % quantiles.
 - **GUM**: central differences along the principal directions of every ``Sigma_g`` with steps of one
-  standard deviation; ``y +- 1.96 u``; compared with the Monte Carlo interval by JCGM 101 section 8.
+  standard deviation (each solve with its own Jacobian); ``y +- 1.96 u``; compared with the Monte Carlo
+  interval by JCGM 101 section 8.
 
 The numbers depend on the seed and on nothing else: the draws are made here, and every solve starts
 from the same nominal state, whichever process or machine runs it.
@@ -46,6 +48,8 @@ __all__ = [
     "Propagation",
     "prediction_values",
     "propagate_to_predictions",
+    "nominal_state",
+    "nominal_states",
     "RETRY_TIGHTENING",
 ]
 
@@ -204,13 +208,15 @@ def prediction_values(result) -> dict[str, float | None]:
 RETRY_TIGHTENING = 10.0
 
 
-def _steady(pset: ParameterSet, condition, z0, vo_area, settings=None) -> tuple[dict | str, bool]:
+def _steady(pset: ParameterSet, condition, z0, vo_area, settings=None, jacobian=None) -> tuple[dict | str, bool]:
     """The predicted quantities of one parameter set's cyclic steady state, or the one-line reason it has none,
     and whether that reason is the solver's (worth repeating tighter) rather than the parameter set's."""
     from checkvalve.simulation import PumpSimulator
 
     try:
-        result = PumpSimulator(pset, settings).steady_state(condition, z_guess=z0, vo_guess=vo_area)
+        result = PumpSimulator(pset, settings).steady_state(
+            condition, z_guess=z0, vo_guess=vo_area, jacobian_guess=jacobian
+        )
     except SolverError as exc:
         return str(exc), True
     except CheckvalveError as exc:  # e.g. coefficients for which the valve-flow equation has no unique root
@@ -223,14 +229,18 @@ def _steady(pset: ParameterSet, condition, z0, vo_area, settings=None) -> tuple[
 def solve_points(task: tuple) -> list[tuple[dict | str, bool]]:
     """Cyclic steady states of one condition at several parameter points (one executor task).
 
-    ``task = (pset, condition, points, z0, vo_area)``; each point is a dict of entries to replace.
+    ``task = (pset, condition, points, z0, vo_area)`` or ``(..., jacobian)``; each point is a dict of
+    entries to replace; ``jacobian`` (the nominal's slow-direction Jacobian,
+    :func:`checkvalve.simulation.periodic.slow_jacobian`) starts each first solve.
     Returns per point ``(outcome, retried)``: the predicted quantities, or a one-line reason where the
     point is not a valid parameter set or its periodic solution could not be found, and whether the first
-    solve failed and was repeated with integrator tolerances :data:`RETRY_TIGHTENING` times tighter.
+    solve failed and was repeated with integrator tolerances :data:`RETRY_TIGHTENING` times tighter (and
+    its own Jacobian).
     """
     from checkvalve.simulation import SolverSettings
 
-    pset, condition, points, z0, vo_area = task
+    pset, condition, points, z0, vo_area, *rest = task
+    jacobian = rest[0] if rest else None
     tighter = SolverSettings().tightened(RETRY_TIGHTENING)
     out: list[tuple[dict | str, bool]] = []
     for values in points:
@@ -239,11 +249,38 @@ def solve_points(task: tuple) -> list[tuple[dict | str, bool]]:
         except CheckvalveError as exc:  # not a valid parameter set: nothing to retry
             out.append((str(exc), False))
             continue
-        outcome, retried = _steady(point, condition, z0, vo_area)
+        outcome, retried = _steady(point, condition, z0, vo_area, jacobian=jacobian)
         if retried:
             outcome, _ = _steady(point, condition, z0, vo_area, tighter)
         out.append((outcome, retried))
     return out
+
+
+def nominal_state(task: tuple):
+    """The nominal cyclic steady state of one condition and its slow-direction Jacobian there (one executor
+    task): ``task = (pset, condition)``; returns ``(SimulationResult, jacobian)``.
+
+    Raises
+    ------
+    SolverError
+        If it does not converge.
+    """
+    from checkvalve.simulation import PumpSimulator
+    from checkvalve.simulation.periodic import slow_jacobian
+
+    pset, condition = task
+    sim = PumpSimulator(pset)
+    r = sim.steady_state(condition)
+    if not r.periodic.converged:
+        raise SolverError(f"condition {condition.name}: the nominal cyclic steady state did not converge")
+    p = sim.parameter_vector(condition, r.periodic.vo_area)
+    return r, slow_jacobian(sim.integrator, condition, p, r.periodic.z0)
+
+
+def nominal_states(pset: ParameterSet, conditions: Sequence[OperatingCondition], executor) -> dict[str, tuple]:
+    """:func:`nominal_state` of every condition, side by side on ``executor``: by condition name."""
+    futures = {c.name: executor.submit(nominal_state, (pset, c)) for c in conditions}
+    return {name: f.result() for name, f in futures.items()}
 
 
 def _run(executor, tasks: list[tuple], progress: Callable[[int, int], None] | None) -> list[list]:
@@ -345,6 +382,7 @@ def propagate_to_predictions(
     executor,
     progress: Callable[[int, int], None] | None = None,
     batch: int = 4,
+    nominal: dict[str, tuple] | None = None,
 ) -> tuple[Propagation, dict]:
     """Monte Carlo and GUM uncertainty of the predictions at each condition (see the module docstring).
 
@@ -366,6 +404,8 @@ def propagate_to_predictions(
         Called as ``progress(done, total)`` with the parameter points solved so far.
     batch : int, optional
         Parameter points per executor task.
+    nominal : dict or None, optional
+        :func:`nominal_states` of these conditions, if already solved; default: solved here.
 
     Returns
     -------
@@ -390,26 +430,22 @@ def propagate_to_predictions(
        method, section 7 (the Monte Carlo method; 7.7, the probabilistically symmetric coverage interval)
        and section 8 (validation of the GUM uncertainty framework).
     """
-    from checkvalve.simulation import PumpSimulator
-
     if samples < 2:
         raise ValueError(f"samples must be at least 2, not {samples}")
-    sim = PumpSimulator(pset)
-    nominal = {}
-    for c in conditions:
-        r = sim.steady_state(c)
-        if not r.periodic.converged:
-            raise SolverError(f"condition {c.name}: the nominal cyclic steady state did not converge")
-        nominal[c.name] = r
+    solved = nominal if nominal is not None else nominal_states(pset, conditions, executor)
+    nominal = {c.name: solved[c.name][0] for c in conditions}
     draws = _draws(groups, samples, seed)
     gum_pts = _gum_points(groups)
-    points = [_moved(pset, groups, s) for _, s in gum_pts] + [_moved(pset, groups, s) for s in draws]
+    # the GUM points (differences of two solves one sd apart) each find their own Jacobian, as a nominal
+    # solve does; the Monte Carlo draws start from the nominal's (the same tolerances, a third of the work)
+    gum_points, mc_points = [_moved(pset, groups, s) for _, s in gum_pts], [_moved(pset, groups, s) for s in draws]
     tasks, owners = [], []
     for c in conditions:
         r = nominal[c.name]
-        for i in range(0, len(points), batch):
-            tasks.append((pset, c, points[i : i + batch], r.periodic.z0, r.periodic.vo_area))
-            owners.append(c.name)
+        for points, jacobian in ((gum_points, None), (mc_points, solved[c.name][1])):
+            for i in range(0, len(points), batch):
+                tasks.append((pset, c, points[i : i + batch], r.periodic.z0, r.periodic.vo_area, jacobian))
+                owners.append(c.name)
     results = _run(executor, tasks, progress)
     per_condition: dict[str, list] = {c.name: [] for c in conditions}
     retried: dict[str, int] = dict.fromkeys(per_condition, 0)

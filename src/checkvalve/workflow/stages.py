@@ -372,9 +372,10 @@ def predict_pump(
 
     ``calibrations`` are the earlier stages (:class:`checkvalve.workflow.runner.StageResult`) whose results
     make the calibrated set (:func:`checkvalve.workflow.calibrated.calibrated_model`); ``conditions`` are
-    condition names. Monte Carlo (``samples`` draws, ``seed``) and GUM run on local processes or the Dask
-    ``scheduler``; then the force estimates (the paper's Section 5 from the contact stages' traces beside
-    the model's, and Figure 16's stiction runs: :mod:`checkvalve.workflow.force_estimates`). Writes
+    condition names. The nominal states, Figure 16's stiction runs, then Monte Carlo (``samples`` draws,
+    ``seed``) and GUM run on local processes or the Dask ``scheduler``; then the force estimates (the
+    paper's Section 5 from the contact stages' traces beside the model's, and Figure 16:
+    :mod:`checkvalve.workflow.force_estimates`). Writes
     ``pump.json`` and the pump figures (``pump_stiction.png``: Figure 16) into ``out_dir`` (replacing them).
 
     Parameters
@@ -415,8 +416,8 @@ def predict_pump(
     from checkvalve.report.pump import plot_budgets, plot_prediction_histograms, revolution_figure
     from checkvalve.workflow.calibrated import calibrated_model
     from checkvalve.workflow.executors import open_executor
-    from checkvalve.workflow.force_estimates import estimate_forces
-    from checkvalve.workflow.prediction import propagate_to_predictions
+    from checkvalve.workflow.force_estimates import FIGURE16_CONDITION, estimate_forces, start_stiction_runs
+    from checkvalve.workflow.prediction import nominal_states, propagate_to_predictions
 
     out = Path(out_dir)
     base = load_parameters(overlays=overlays)
@@ -437,8 +438,15 @@ def predict_pump(
         + (scheduler or f"{workers or 'all'} local process(es)")
     )
     with open_executor(scheduler, workers) as executor:
-        predictions, nominal = propagate_to_predictions(pset, groups, conditions, samples, seed, executor, progress)
-    forces, stiction = estimate_forces(nominal, calibrations, say)  # Section 5 and Figure 16
+        # the nominal states side by side; Figure 16's stiction runs queued ahead of the Monte Carlo solves
+        solved = nominal_states(pset, conditions, executor)
+        fig16 = solved.get(FIGURE16_CONDITION)
+        films = start_stiction_runs(fig16[0], executor) if fig16 else None
+        predictions, nominal = propagate_to_predictions(
+            pset, groups, conditions, samples, seed, executor, progress, nominal=solved
+        )
+        films = [f.result() for f in films] if films else None
+    forces, stiction = estimate_forces(nominal, calibrations, say, films)  # Section 5 and Figure 16
     result = res.PumpStageResult(
         predictions=predictions,
         groups=tuple(

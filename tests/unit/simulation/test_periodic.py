@@ -118,3 +118,25 @@ def test_solver_failure_names_the_crank_angle(pset, baseline):
         SolverError, match=r"step limit .* at crank angle \d+\.\d deg after top dead centre, state P_cyl = "
     ):
         sim.steady_state(baseline.condition)
+
+
+def test_a_draw_started_from_the_nominals_jacobian_meets_the_same_tolerances_without_a_sensitivity_solve(
+    pset, simulator, baseline
+):
+    """The Monte Carlo draws start from the nominal's slow-direction Jacobian (workflow.prediction): a draw
+    near the nominal converges without computing its own, to the state its own Jacobian gives within the
+    tolerances (periodic_tol 1e-6 scaled; slow_tol 1e-4 MPa, amplified ~700x: 2e-5 relative on delivery)."""
+    from checkvalve.parameters import with_values
+    from checkvalve.simulation.periodic import slow_jacobian
+
+    c, nominal = baseline.condition, baseline.periodic
+    jac = slow_jacobian(simulator.integrator, c, simulator.parameter_vector(c, nominal.vo_area), nominal.z0)
+    draw = PumpSimulator(with_values(pset, {"valve.delivery.k_seat": pset.delivery.k_seat * 1.3}, "a draw"))
+    own = draw.steady_state(c, nominal.z0, nominal.vo_area)
+    guessed = draw.steady_state(c, nominal.z0, nominal.vo_area, jacobian_guess=jac)
+    assert guessed.periodic.converged and guessed.periodic.sensitivity_evaluations == 0
+    assert own.periodic.sensitivity_evaluations == 1
+    assert guessed.metrics["delivery_m3"] == pytest.approx(own.metrics["delivery_m3"], rel=5e-5)
+    assert guessed.metrics["delivery_m3"] != pytest.approx(baseline.metrics["delivery_m3"], rel=1e-3)  # it moved
+    with pytest.raises(ValueError, match="needs"):
+        draw.steady_state(c, nominal.z0, nominal.vo_area, jacobian_guess=jac[:, :1])

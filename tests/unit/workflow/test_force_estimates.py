@@ -97,3 +97,24 @@ def test_figure16_stiction_slows_the_opening_more_for_thinner_films(baseline, sh
     assert np.max(np.abs(lift_thick - lift_free)) < 0.02 * baseline.parameters.inlet.x_stop
     fig = stiction_figure(study)
     assert len(fig.axes[0].lines) == 1 + len(study.lifts)  # the trace and each curve
+
+
+def test_figure16_runs_solved_on_an_executor_give_the_same_record(baseline, shipped):
+    """The pump stage queues Figure 16's runs on its process pool ahead of the Monte Carlo solves; what comes
+    back (through pickling) is the record solved in place, number for number, and a failed run stays a
+    recorded failure."""
+    import dataclasses
+
+    from checkvalve.workflow.executors import open_executor
+    from checkvalve.workflow.force_estimates import start_stiction_runs
+
+    films = (20e-6,)
+    here = stiction_study(baseline, shipped["inlet"], films=films, synthetic=True)
+    with open_executor(workers=1) as pool:
+        solved = [f.result() for f in start_stiction_runs(baseline, pool, films)]
+    there = stiction_study(baseline, shipped["inlet"], films=films, synthetic=True, solved=solved)
+    strip = lambda r: dataclasses.replace(r, wall_time_s=0.0)  # noqa: E731
+    assert strip(there.record) == strip(here.record)
+    np.testing.assert_array_equal(there.lifts["h = 20 µm"], here.lifts["h = 20 µm"])
+    failed = stiction_study(baseline, None, films=films, solved=["CVODES failed at 42 deg"])
+    assert not failed.record.runs[0].converged and failed.record.runs[0].message == "CVODES failed at 42 deg"

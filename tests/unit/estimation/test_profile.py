@@ -1,0 +1,84 @@
+"""The generic profile likelihood on a problem with a known profile: where a side ends, and that ending a
+flat side early gives the verdict (and the crossings) that stepping out to the search bound gives."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from checkvalve.estimation.profile import crossing, profile_likelihood
+
+THRESHOLD = 3.84
+
+
+class KnownProfile:
+    """The protocol of :func:`profile_likelihood` with the profile given: the misfit is ``shape(theta_0)``,
+    a second parameter is free and unseen (it stays at 0.5), and every solve is counted."""
+
+    n_theta = 2
+
+    def __init__(self, shape, lower=-10.0, upper=12.0):
+        self.shape = shape
+        self.lbx = np.array([lower, -5.0])
+        self.ubx = np.array([upper, 5.0])
+        self.solves = 0
+
+    def objective_parts(self, w):
+        return np.array([self.shape(w[0])]), np.zeros(2)
+
+    def w0_builder(self, theta):
+        return np.asarray(theta, dtype=float)
+
+    def solve(self, w0, lbx=None, ubx=None, lam_x0=None, lam_g0=None):
+        self.solves += 1
+        lbx = self.lbx if lbx is None else lbx
+        w = np.array([w0[0] if lbx[0] != (self.ubx if ubx is None else ubx)[0] else lbx[0], 0.5])
+        return {"lam_x": np.zeros(2), "lam_g": np.zeros(0)}, w, "Solve_Succeeded", 1
+
+
+def run(problem, **kwargs):
+    w_opt = np.array([0.0, 0.5])
+    sol = {"lam_x": np.zeros(2), "lam_g": np.zeros(0)}
+    points, _ = profile_likelihood(
+        problem, sol, w_opt, 0, THRESHOLD, first_step=0.05, step=0.25, max_steps=40, **kwargs
+    )
+    return points
+
+
+def ends(points):
+    return crossing(points, THRESHOLD, -1)[0], crossing(points, THRESHOLD, +1)[0]
+
+
+def quadratic_below_flat_above(t):
+    # bounded below (crosses 3.84 at t = -0.62), unbounded above: 0.1 % of the threshold per decade
+    return 10.0 * t * t if t < 0 else 0.001 * THRESHOLD * t
+
+
+def test_a_flat_side_ends_early_with_the_verdict_and_crossing_of_the_whole_profile():
+    early, whole = KnownProfile(quadratic_below_flat_above), KnownProfile(quadratic_below_flat_above)
+    short, full = run(early), run(whole, flat_points=0)
+    assert max(t for t, _, _ in full) == 12.0  # without the rule the side goes out to the search bound
+    assert max(t for t, _, _ in short) < 6.0  # three points at the full step (1 decade) after the step grew
+    lo, hi = ends(short)
+    assert (lo, hi) == ends(full) and hi is None  # lower_bound_only both ways, the same lower end
+    assert lo == pytest.approx(-np.sqrt(THRESHOLD / 10.0), rel=1e-12)  # sqrt interpolation: exact for a quadratic
+    assert early.solves <= whole.solves - 6
+
+
+def test_a_slow_steady_rise_is_not_flat_and_still_crosses():
+    # 5 % of the threshold per decade: each step rises more than the flat fraction (1 %), so the side goes on
+    problem = KnownProfile(lambda t: 10.0 * t * t if t < 0 else 0.05 * THRESHOLD * t, upper=30.0)
+    hi = ends(run(problem))[1]
+    # crossed at 20 decades; sqrt interpolation of a linear profile over a 1-decade step is off by < 0.01
+    assert hi == pytest.approx(20.0, abs=0.01)
+    assert hi == ends(run(KnownProfile(problem.shape, upper=30.0), flat_points=0))[1]
+
+
+def test_a_profile_flat_for_fewer_points_than_the_rule_asks_still_crosses_where_it_rises():
+    # flat out to 3 decades (the step reaches 1 decade at about 1.55: two full steps flat), then a steep rise
+    def shape(t):
+        return 10.0 * t * t if t < 0 else (0.0 if t < 3.6 else 50.0 * (t - 3.6))
+
+    problem = KnownProfile(shape)
+    points = run(problem)
+    assert ends(points)[1] is not None and ends(points)[1] == ends(run(KnownProfile(shape), flat_points=0))[1]
