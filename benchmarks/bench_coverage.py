@@ -23,26 +23,44 @@ of ``z`` with the band n standard normal values give the latter (``WIDE``: the i
   Monte Carlo with the coefficients drawn Gaussian in (B, C) or in (ln B, ln C), and by the parametric
   bootstrap (benches drawn from the fitted curve with the bench's noise, refitted: the estimator's own
   sampling distribution). The route that matches the bootstrap is the right one for the Cd group.
-- ``contact``: per valve and seat value (Table 1's k_seat and c_seat times 0.5, 1, 2), noise seeds of one
-  SYNTHETIC revolution at baseline (3 um on positions, 3 kPa on each pressure), fitted with k_seat and
-  c_seat free as ``calibrate contact`` fits; Wald intervals in ``ln`` (and profile intervals with
-  ``--profiles``).
+- ``contact``: per valve and seat value (Table 1's k_seat and c_seat times 0.5, 1, 2), noise seeds of
+  ``--revolutions`` (2) SYNTHETIC complete revolutions at baseline (3 um on positions, 3 kPa on each pressure;
+  with ``--seating UM`` each window's seating off by its own load-proportional error of that sd, drawn with
+  seed ``[seed, 1]``), fitted with k_seat and c_seat free as ``calibrate contact`` fits (the seating
+  repeatability estimated from the windows' scatter); Wald intervals in ``ln`` with Student's t at the
+  estimate's degrees of freedom (and profile intervals with ``--profiles``).
 
 Run: ``python benchmarks/bench_coverage.py [--only cd|prediction|routes|contact] [--quick] [--benches N]
-[--first-seed S] [--profiles]``. ``--quick`` (what CI runs): 40 benches for ``cd``, 12 for ``prediction``,
-no routes or contact; the defaults: 400, 60, 100 draws and 50 seeds per case.
+[--first-seed S] [--profiles] [--revolutions N] [--seating UM] [--write PATH]``. ``--quick`` (what CI
+runs): 40 benches for ``cd``, 12 for ``prediction``, no routes or contact; the defaults: 400, 60, 100 draws
+and 50 seeds per case.
+
+``--write PATH`` also writes each coverage study's numbers (per quantity: n, covered, coverage, its
+Clopper-Pearson interval, the band, the verdicts, mean and sd of z and the sd's band) with its provenance (the
+command line, seeds, experiments, UTC date, ``git rev-parse HEAD``, the version) into the JSON summary
+``PATH`` (:mod:`checkvalve.report.coverage`), replacing only the sections of the studies run, atomically.
+The report shows ``src/checkvalve/report/data/coverage.json`` beside each calibrated group; ``routes``
+compares spreads, not coverages, and writes nothing.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import shlex
+import subprocess
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
+
+from checkvalve import __version__
+from checkvalve.io.output import utc_now
+from checkvalve.report.coverage import CoverageQuantity, CoverageStudy, load_coverage, write_coverage_studies
 
 REPO = Path(__file__).resolve().parents[1]
 #: Reynolds numbers at which the fitted Cd curve's interval is checked: inside the shipped bench's range
@@ -50,8 +68,11 @@ REPO = Path(__file__).resolve().parents[1]
 RE_CHECK = (1.0, 3.0, 10.0, 30.0, 70.0, 150.0)
 
 
-def coverage_line(name: str, inside: np.ndarray, z: np.ndarray) -> str:
-    """One printed line: coverage, its Clopper-Pearson 95 % interval, the band around 95 %, mean and sd of z.
+def coverage_stats(
+    name: str, inside: np.ndarray, z: np.ndarray | None, left_out: int = 0, labels: dict[str, str] | None = None
+) -> CoverageQuantity:
+    """A quantity's coverage, its Clopper-Pearson 95 % interval, the band around 95 %, mean and sd of z: the
+    numbers that are printed (:func:`coverage_line`) and written (``--write``), computed once.
 
     Parameters
     ----------
@@ -59,30 +80,94 @@ def coverage_line(name: str, inside: np.ndarray, z: np.ndarray) -> str:
         The quantity.
     inside : numpy.ndarray of bool
         Whether each experiment's 95 % interval held the truth.
-    z : numpy.ndarray
-        Each experiment's standardised error.
+    z : numpy.ndarray or None
+        Each experiment's standardised error (None: an interval without one, the profile likelihood's).
+    left_out : int, optional
+        Experiments run but not counted (failed fits or solves).
+    labels : dict of str to str, optional
+        What the quantity belongs to (the contact study: valve, parameter, seat factor), for the report.
 
     Returns
     -------
-    str
-        The line; ``ok`` where the coverage is inside the binomial band of a true 95 %, else ``LOW`` or
-        ``HIGH``; and for the spread of z, ``ok`` where its standard deviation is inside the 95 % band that n
+    CoverageQuantity
+        ``verdict`` ``ok`` where the coverage is inside the binomial band of a true 95 %, else ``LOW`` or
+        ``HIGH``; ``z_sd_verdict`` ``ok`` where the standard deviation of z is inside the 95 % band that n
         standard normal values give (chi-square), else ``WIDE`` (intervals too wide: sd of z too small) or
-        ``NARROW``.
+        ``NARROW``. Fewer than 2 experiments counted: the statistics are None.
     """
+    inside = np.asarray(inside, dtype=bool)
     n, k = inside.size, int(np.sum(inside))
-    if n < 2:
-        return f"  {name:24s} {n} experiment(s) counted: no coverage to show"
-    ci = stats.binomtest(k, n).proportion_ci(0.95, method="exact")
-    lo, hi = (stats.binom.ppf(q, n, 0.95) / n for q in (0.025, 0.975))
-    verdict = "ok" if lo <= k / n <= hi else ("LOW" if k / n < lo else "HIGH")
-    sd = float(np.std(z, ddof=1))
-    sd_lo, sd_hi = (np.sqrt(stats.chi2.ppf(q, n - 1) / (n - 1)) for q in (0.025, 0.975))
-    spread = "ok" if sd_lo <= sd <= sd_hi else ("WIDE" if sd < sd_lo else "NARROW")
-    return (
-        f"  {name:24s} coverage {k / n:6.1%} [{ci.low:5.1%}, {ci.high:5.1%}]  band [{lo:5.1%}, {hi:5.1%}] "
-        f"{verdict:4s}  z mean {np.mean(z):+6.2f}  sd {sd:5.2f} [{sd_lo:.2f}, {sd_hi:.2f}] {spread}"
+    stats_of = dict.fromkeys(("coverage", "coverage_ci95", "band", "verdict", "z_mean", "z_sd", "z_sd_band",
+                              "z_sd_verdict"))  # fmt: skip
+    if n >= 2:
+        ci = stats.binomtest(k, n).proportion_ci(0.95, method="exact")
+        lo, hi = (float(stats.binom.ppf(q, n, 0.95) / n) for q in (0.025, 0.975))
+        stats_of.update(
+            coverage=k / n,
+            coverage_ci95=(float(ci.low), float(ci.high)),
+            band=(lo, hi),
+            verdict="ok" if lo <= k / n <= hi else ("LOW" if k / n < lo else "HIGH"),
+        )
+        if z is not None:
+            sd = float(np.std(z, ddof=1))
+            sd_lo, sd_hi = (float(np.sqrt(stats.chi2.ppf(q, n - 1) / (n - 1))) for q in (0.025, 0.975))
+            stats_of.update(
+                z_mean=float(np.mean(z)),
+                z_sd=sd,
+                z_sd_band=(sd_lo, sd_hi),
+                z_sd_verdict="ok" if sd_lo <= sd <= sd_hi else ("WIDE" if sd < sd_lo else "NARROW"),
+            )
+    return CoverageQuantity(name, n=n, covered=k, left_out=left_out, labels=dict(labels or {}), **stats_of)
+
+
+def coverage_line(q: CoverageQuantity) -> str:
+    """One printed line of a quantity (:func:`coverage_stats`): coverage, its Clopper-Pearson 95 % interval, the
+    band around 95 % and its verdict, mean and sd of z with the sd's band and verdict."""
+    if q.coverage is None:
+        return f"  {q.name:24s} {q.n} experiment(s) counted: no coverage to show"
+    (ci_lo, ci_hi), (lo, hi) = q.coverage_ci95, q.band
+    line = (
+        f"  {q.name:24s} coverage {q.coverage:6.1%} [{ci_lo:5.1%}, {ci_hi:5.1%}]  band [{lo:5.1%}, {hi:5.1%}] "
+        f"{q.verdict:4s}"
     )
+    if q.z_sd is None:
+        return f"{line}  ({q.covered} of {q.n})"
+    sd_lo, sd_hi = q.z_sd_band
+    return f"{line}  z mean {q.z_mean:+6.2f}  sd {q.z_sd:5.2f} [{sd_lo:.2f}, {sd_hi:.2f}] {q.z_sd_verdict}"
+
+
+def _study(name: str, estimator: str, experiments: int, first_seed: int, elapsed: float, summary: str,
+           quantities: list[CoverageQuantity], notes: list[str] = ()) -> CoverageStudy:  # fmt: skip
+    """A study's section of the summary; its command and checkout are filled in by :func:`main`."""
+    return CoverageStudy(
+        name,
+        estimator=estimator,
+        command="",
+        experiments=experiments,
+        seeds=(first_seed, first_seed + experiments - 1),
+        created=utc_now(),
+        wall_time_s=round(elapsed, 1),
+        commit=None,
+        modified=None,
+        checkvalve=__version__,
+        summary=summary,
+        quantities=tuple(quantities),
+        notes=tuple(notes),
+    )
+
+
+def _checkout(written: Path | None) -> tuple[str | None, tuple[str, ...] | None]:
+    """``git rev-parse HEAD`` of the repository, and the tracked files other than ``written`` that differ from it
+    (None, None outside a git checkout or without git)."""
+    try:
+        run = {"cwd": REPO, "capture_output": True, "text": True, "check": True, "timeout": 30}
+        head = subprocess.run(["git", "rev-parse", "HEAD"], **run).stdout.strip()
+        changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], **run).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None, None
+    skip = written.resolve() if written else None
+    paths = (line[3:].strip() for line in changed.splitlines())
+    return head or None, tuple(p for p in paths if (REPO / p).resolve() != skip)
 
 
 def _benches(n: int, first_seed: int, pset):
@@ -103,7 +188,7 @@ def _converged(fit) -> bool:
     return fit.fit.success or fit.fit.message.startswith(UNUSABLE_BY_MODEL)
 
 
-def cd(benches: int, first_seed: int) -> None:
+def cd(benches: int, first_seed: int) -> CoverageStudy:
     """The ``cd`` study (module docstring)."""
     from checkvalve.estimation.cd import (
         CD_PARAMETER_NAMES,
@@ -140,24 +225,36 @@ def cd(benches: int, first_seed: int) -> None:
         rows["cd_inside"].append(np.abs(cd_z) <= q)
     elapsed = time.perf_counter() - t0
     n_ok = len(rows["z"])
-    print(
+    summary = (
         f"cd: {benches} SYNTHETIC benches at the shipped bench's runs, seeds "
         f"{first_seed}-{first_seed + benches - 1}, true Eq. 28; {n_ok} fits counted ({unusable} of them converged to a "
         f"curve the pump model cannot use), {rows['failed']} failed; "
         f"{elapsed:.0f} s ({elapsed / max(benches, 1):.2f} s per bench)"
     )
-    inside, z = np.array(rows["inside"]), np.array(rows["z"])
-    for i, name in enumerate(CD_PARAMETER_NAMES):
-        print(coverage_line(name, inside[:, i], z[:, i]))
-    log_inside, log_z = np.array(rows["log_inside"]), np.array(rows["log_z"])
-    for i, name in enumerate(("ln B", "ln C")):
-        print(coverage_line(name, log_inside[:, i], log_z[:, i]))
-    cd_inside, cd_z = np.array(rows["cd_inside"]), np.array(rows["cd_z"])
-    for i, r in enumerate(RE_CHECK):
-        print(coverage_line(f"Cd at Re {r:g}", cd_inside[:, i], cd_z[:, i]))
+    print(summary)
+    columns = {  # quantity -> (inside, z) per counted bench; empty arrays keep their column count
+        "natural": (np.array(rows["inside"]).reshape(n_ok, 4), np.array(rows["z"]).reshape(n_ok, 4)),
+        "log": (np.array(rows["log_inside"]).reshape(n_ok, 2), np.array(rows["log_z"]).reshape(n_ok, 2)),
+        "cd": (np.array(rows["cd_inside"]).reshape(n_ok, re.size), np.array(rows["cd_z"]).reshape(n_ok, re.size)),
+    }
+    names = {
+        "natural": CD_PARAMETER_NAMES,
+        "log": ("ln B", "ln C"),
+        "cd": tuple(f"Cd at Re {r:g}" for r in RE_CHECK),
+    }
+    quantities = []
+    for key, (inside, z) in columns.items():
+        for i, name in enumerate(names[key]):
+            quantities.append(coverage_stats(name, inside[:, i], z[:, i], rows["failed"]))
+            print(coverage_line(quantities[-1]))
+    estimator = (
+        "the Cd fit (calibrate cd, Eq. 27): t intervals of its coefficients (B and C also in ln) and intervals of "
+        "Cd at Re 1-150 from its covariance"
+    )
+    return _study("cd", estimator, benches, first_seed, elapsed, summary, quantities)
 
 
-def prediction(benches: int, first_seed: int) -> None:
+def prediction(benches: int, first_seed: int) -> CoverageStudy:
     """The ``prediction`` study (module docstring)."""
     from types import SimpleNamespace
 
@@ -190,20 +287,28 @@ def prediction(benches: int, first_seed: int) -> None:
             inside.append(lo <= truth <= hi)
             z.append((p.nominal - truth) / p.gum.u)
     elapsed = time.perf_counter() - t0
-    print(
+    summary = (
         f"prediction: {benches} SYNTHETIC benches (seeds {first_seed}-{first_seed + benches - 1}) -> Cd fit -> "
         f"delivery per revolution at {condition.name} (true {truth:.6g} cc/rev, GUM 95 % interval); "
         f"{elapsed:.0f} s ({elapsed / max(benches, 1):.1f} s per bench)"
     )
-    for line in refused:
-        print(f"  refused by the parameter set (not counted): {line}")
-    for line in failed:
-        print(f"  a solve failed (not counted): {line}")
-    print(coverage_line("delivery [cc/rev]", np.array(inside), np.array(z)))
+    print(summary)
+    notes = [f"refused by the parameter set (not counted): {line}" for line in refused]
+    notes += [f"a solve failed (not counted): {line}" for line in failed]
+    for line in notes:
+        print(f"  {line}")
     excluded = len(refused) + len(failed)
+    q = coverage_stats("delivery [cc/rev]", np.array(inside, dtype=bool), np.array(z), excluded)
+    print(coverage_line(q))
     if excluded:  # the benches left out may be the worst fits: the coverage if every one of them had missed
         worst = sum(inside) / (len(inside) + excluded)
-        print(f"  counting the bench(es) left out ({excluded}) as misses: coverage {worst:.1%}")
+        notes.append(f"counting the bench(es) left out ({excluded}) as misses: coverage {worst:.1%}")
+        print(f"  {notes[-1]}")
+    estimator = (
+        f"the delivery per revolution at {condition.name} by the report's first-order (GUM) propagation of the Cd "
+        "fit alone (every other parameter at its true value)"
+    )
+    return _study("prediction", estimator, benches, first_seed, elapsed, summary, [q], notes)
 
 
 def _predicted(pset, condition, points, z0, vo_area) -> dict[str, np.ndarray]:
@@ -304,24 +409,33 @@ def routes(draws: int, first_seed: int) -> None:
 SEAT_FACTORS = (0.5, 1.0, 2.0)
 
 
-def contact(seeds: int, first_seed: int, profiles: bool = False) -> None:
-    """The ``contact`` study: per valve and seat value, noise seeds of one SYNTHETIC revolution at baseline
-    (Table 1 otherwise, 3 um on positions and 3 kPa on each pressure, white), fitted as ``calibrate contact``
-    fits with k_seat and c_seat free; Wald intervals in ``ln`` (the fit's coordinates), and with
-    ``profiles`` the profile-likelihood intervals too."""
+def contact(
+    seeds: int, first_seed: int, profiles: bool = False, revolutions: int = 2, seating: float = 0.0
+) -> CoverageStudy:
+    """The ``contact`` study: per valve and seat value, noise seeds of ``revolutions`` SYNTHETIC complete
+    revolutions at baseline (Table 1 otherwise, 3 um on positions and 3 kPa on each pressure, white; with
+    ``seating`` [um], each window's seating off by its own load-proportional error of that sd), fitted as
+    ``calibrate contact`` fits with k_seat and c_seat free; Wald intervals in ``ln`` (the fit's coordinates,
+    Student's t with the estimate's degrees of freedom), and with ``profiles`` the profile-likelihood
+    intervals too."""
     from bench_contact import with_noise
     from checkvalve.estimation import contact as cf
+    from checkvalve.estimation.contact.experiment import with_seating_errors
     from checkvalve.parameters import load_condition, load_parameters, with_values
     from checkvalve.simulation import PumpSimulator
 
     base, condition = load_parameters(), load_condition("baseline")
     free = ("k_seat", "c_seat")
     settings = cf.ContactSettings()
-    print(
+    summary = (
         f"contact: {seeds} noise seeds ({first_seed}-{first_seed + seeds - 1}) per valve and seat (k_seat and c_seat "
-        f"x {', '.join(f'{f:g}' for f in SEAT_FACTORS)} of Table 1), one SYNTHETIC revolution at {condition.name}, "
-        f"3 um / 3 kPa noise; k_seat, c_seat free; Wald 95 % in ln{', and profile' if profiles else ''}"
+        f"x {', '.join(f'{f:g}' for f in SEAT_FACTORS)} of Table 1), {revolutions} SYNTHETIC revolution(s) at "
+        f"{condition.name}, 3 um / 3 kPa noise, seating errors of {seating:g} um sd per window; k_seat, c_seat "
+        f"free; Wald 95 % in ln{', and profile' if profiles else ''}"
     )
+    print(summary)
+    started = time.perf_counter()
+    quantities, notes = [], []
     for valve in ("inlet", "delivery"):
         for factor in SEAT_FACTORS:
             keys = {n: f"valve.{valve}.{n}" for n in free}
@@ -330,7 +444,8 @@ def contact(seeds: int, first_seed: int, profiles: bool = False) -> None:
             truth = {n: pset.flat()[k] for n, k in keys.items()}
             sim = PumpSimulator(pset)
             ss = sim.steady_state(condition)
-            clean = sim.traces(condition, ss.periodic.z0, 1, vo_area=ss.periodic.vo_area)
+            # one revolution more than fitted: the fit keeps the complete ones
+            clean = sim.traces(condition, ss.periodic.z0, revolutions + 1, vo_area=ss.periodic.vo_area)
             t0 = time.perf_counter()
             wald = {n: [] for n in free}
             profile = {n: [] for n in free}
@@ -340,6 +455,8 @@ def contact(seeds: int, first_seed: int, profiles: bool = False) -> None:
                 noisy = with_noise(clean, seed)  # 3 um on positions, 3 kPa on each pressure
                 try:
                     e = cf.prepare_experiment(noisy, valve, pset, settings, f"seed {seed}")
+                    errors = np.random.default_rng([seed, 1]).normal(0.0, seating * 1e-6, len(e.windows))
+                    e = with_seating_errors(e, pset, valve, errors)
                     fit = cf.fit_contact([e], pset, valve, free, settings, profiles=profiles)
                 except Exception:  # noqa: BLE001 - counted: a failed fit is a finding of the study
                     failed += 1
@@ -348,18 +465,39 @@ def contact(seeds: int, first_seed: int, profiles: bool = False) -> None:
                     p = fit.estimate(n)
                     zn = (np.log(p.value) - np.log(truth[n])) / (p.stderr / p.value)
                     z[n].append(zn)
-                    wald[n].append(abs(zn) <= 1.96)
+                    wald[n].append(abs(zn) <= stats.t.ppf(0.975, p.dof or np.inf))  # None: infinite
                     lo, hi = p.ci95_profile  # None: the profile never crosses, unbounded on that side
                     profile[n].append((lo is None or lo <= truth[n]) and (hi is None or truth[n] <= hi))
             elapsed = time.perf_counter() - t0
-            print(
-                f"  {valve} seat x {factor:g}: {seeds - failed} fits, {failed} failed, {elapsed / seeds:.1f} s per fit"
+            notes.append(
+                f"{valve} seat x {factor:g}: {seeds - failed} fits, {failed} failed, {elapsed / seeds:.1f} s per fit"
             )
+            print(f"  {notes[-1]}")
+            case = f"{valve} seat x {factor:g}"
             for n in free:
-                print(coverage_line(f"ln {n} (Wald)", np.array(wald[n]), np.array(z[n])))
-                if profiles:
-                    held = np.array(profile[n])
-                    print(f"  {n + ' (profile)':24s} coverage {np.mean(held):6.1%} ({int(held.sum())} of {held.size})")
+                labels = {
+                    "valve": valve,
+                    "parameter": n,
+                    "seat_factor": f"{factor:g}",
+                    "revolutions": f"{revolutions}",
+                    "seating_um": f"{seating:g}",
+                }
+                intervals = {"Wald": (wald[n], z[n])} | ({"profile": (profile[n], None)} if profiles else {})
+                for kind, (held, zs) in intervals.items():
+                    q = coverage_stats(
+                        f"{case}: ln {n} ({kind})" if kind == "Wald" else f"{case}: {n} ({kind})",
+                        np.array(held, dtype=bool),
+                        None if zs is None else np.array(zs),
+                        failed,
+                        labels | {"interval": kind},
+                    )
+                    quantities.append(q)
+                    print(coverage_line(replace(q, name=q.name.removeprefix(f"{case}: "))))
+    estimator = "the contact fit (calibrate contact, k_seat and c_seat free): Wald intervals in ln" + (
+        " and profile-likelihood intervals" if profiles else ""
+    )
+    elapsed = time.perf_counter() - started
+    return _study("contact", estimator, seeds, first_seed, elapsed, summary, quantities, notes)
 
 
 #: study -> (function, experiments with --quick, experiments by default); the contact study is not in the
@@ -379,11 +517,35 @@ def main(argv=None) -> None:
     ap.add_argument("--benches", type=int, help="benches per study (default: 400 / 60, quick 40 / 12)")
     ap.add_argument("--first-seed", type=int, default=5000, help="the first bench's seed (default 5000)")
     ap.add_argument("--profiles", action="store_true", help="contact: profile-likelihood intervals too (slow)")
+    ap.add_argument("--revolutions", type=int, default=2, help="contact: complete revolutions per record (default 2)")
+    ap.add_argument(
+        "--seating", type=float, default=0.0, metavar="UM", help="contact: seating errors per window, sd [um]"
+    )
+    ap.add_argument(
+        "--write",
+        type=Path,
+        metavar="PATH",
+        help="also write each study's numbers into this JSON summary, keeping the other studies' sections (the "
+        "report's is src/checkvalve/report/data/coverage.json)",
+    )
     args = ap.parse_args(argv)
+    command = shlex.join(["python", "benchmarks/bench_coverage.py", *(sys.argv[1:] if argv is None else argv)])
+    if args.write is not None:
+        load_coverage(args.write)  # an existing file that is not a summary stops the run before any study
     for name, (study, quick, full) in SECTIONS.items():
         n = args.benches or (quick if args.quick else full)
-        if args.only in (None, name) and n:
-            study(n, args.first_seed, args.profiles) if name == "contact" else study(n, args.first_seed)
+        if args.only not in (None, name) or not n:
+            continue
+        result = (
+            study(n, args.first_seed, args.profiles, args.revolutions, args.seating)
+            if name == "contact"
+            else study(n, args.first_seed)
+        )
+        if args.write is not None and result is not None:  # written after each study: a later one may fail
+            commit, modified = _checkout(args.write)
+            result = replace(result, command=command, commit=commit, modified=modified)
+            write_coverage_studies(args.write, [result])
+            print(f"  wrote the {name} section of {args.write}")
 
 
 if __name__ == "__main__":

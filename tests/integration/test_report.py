@@ -65,8 +65,18 @@ def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
     pump = results["stages"]["pump"]["data"]
     delivery = pump["conditions"]["baseline"]["predictions"]["delivery"]
     assert delivery["monte_carlo"]["samples"] == 6
-    # the calibrated delivery-seat parameters and their scale-factor group are what is sampled
-    assert [g["name"] for g in pump["groups"]] == ["cd", "contact_delivery", "contact_delivery: LTS scale factor"]
+    # the calibrated seat parameters and their scale-factor groups are what is sampled: the inlet's stiff seat
+    # too, since its windows show no seating scatter beyond their noise (the SYNTHETIC discs seat repeatably)
+    inlet = results["stages"]["contact_inlet"]["data"]
+    assert inlet["parameters"]["k_seat"]["identifiability"] == "identifiable"
+    assert all(t["estimated"] and t["sigma_um"] < 0.3 for t in inlet["seating"])
+    assert [g["name"] for g in pump["groups"]] == [
+        "cd",
+        "contact_inlet",
+        "contact_inlet: LTS scale factor",
+        "contact_delivery",
+        "contact_delivery: LTS scale factor",
+    ]
     # the scale factor's uncertainty reaches the contact parameters: d ln k / d ln s is about -1
     scale = results["stages"]["contact_delivery"]["data"]["scale_factor"]
     assert scale["sensitivity"]["k_seat"] == pytest.approx(-1.0, abs=0.05)
@@ -118,6 +128,32 @@ def test_the_force_budget_shows_the_papers_and_the_models_estimates_and_figure16
     for text in ("The paper's estimate reproduced", "Why the model's numbers differ", "the paper's Figure 16",
                  "traces: steady [N]", "model: steady [N]", "SYNTHETIC"):  # fmt: skip
         assert text in section
+
+
+def test_each_calibrated_group_shows_what_its_coverage_study_measured(report):
+    from html import escape
+
+    from checkvalve.report.coverage import load_coverage
+
+    _, _, out = report
+    results = json.loads((out / "results.json").read_text())
+    shipped = load_coverage()  # the package's summary, written by benchmarks/bench_coverage.py --write
+    assert results["coverage"] == shipped.to_dict()
+    page = (out / "index.html").read_text()
+    sections = {k: page[page.index(f"<h2 id='{k}'>") : page.index(f"<h2 id='{n}'>")]
+                for k, n in (("optics", "cd"), ("cd", "contact"), ("contact", "pump"), ("pump", "forces"))}  # fmt: skip
+    for name, section in (("cd", "cd"), ("prediction", "pump")):
+        study = shipped.study(name)
+        assert f"95 % intervals of {escape(study.estimator)}" in sections[section]
+        assert f"<code>{escape(study.command)}</code>, {study.created[:10]}" in sections[section]
+    assert "held the truth in" in sections["pump"] and "SYNTHETIC experiments" in sections["cd"]
+    assert sections["optics"].count("no coverage study for this estimator") == 2  # refractive and lts
+    contact = shipped.study("contact")
+    if contact is None:  # not yet written into the shipped summary: each of the 3 contact fits says so
+        assert sections["contact"].count("no coverage study for this estimator (benchmarks") == 3
+    else:
+        for valve in ("inlet", "delivery"):
+            assert any(q.name in sections["contact"] for q in contact.quantities if q.labels["valve"] == valve)
 
 
 def test_a_second_run_comes_from_the_cache(report, capsys):

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from checkvalve.cli import main
+from checkvalve.report.coverage import SHIPPED_COVERAGE
 from checkvalve.schemas import load_schema
 from checkvalve.schemas.__main__ import SCHEMAS
 from checkvalve.workflow.runner import RESULT_FILE
@@ -29,7 +30,9 @@ def report(tmp_path_factory):
 
 
 def written(out, name: str) -> list:
-    """The files of schema ``name`` in the report ``out``: (path, text)."""
+    """The files of schema ``name`` in the report ``out`` (the coverage summary: the package's): (path, text)."""
+    if name == "coverage":
+        return [(SHIPPED_COVERAGE, SHIPPED_COVERAGE.read_text())]
     files = sorted(out.glob("*/stage.json")) if name == "stage" else sorted(out.glob(f"*/{name}.json"))
     return [(p, p.read_text()) for p in files]
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from checkvalve import __version__
 from checkvalve.io.output import json_safe, utc_now, write_files
+from checkvalve.report.coverage import load_coverage
 from checkvalve.schemas.strict import dumps
 from checkvalve.workflow.force_estimates import NEGLIGIBLE_FORCE_RATIO
 
@@ -148,7 +149,7 @@ def _force_budget(stages: Mapping) -> dict | None:
     }
 
 
-def build_results(stages: Mapping, recipes_dir: Path, command: str) -> dict:
+def build_results(stages: Mapping, recipes_dir: Path, command: str, coverage: Path | None = None) -> dict:
     """``results.json``: every stage's record and result, the summary, the force budget, provenance.
 
     Parameters
@@ -159,14 +160,24 @@ def build_results(stages: Mapping, recipes_dir: Path, command: str) -> dict:
         The folder the recipes were read from (recorded as provenance).
     command : str
         The command line that made the report (recorded as provenance).
+    coverage : Path, optional
+        The coverage studies' summary (default: the one shipped with the package,
+        :data:`checkvalve.report.coverage.SHIPPED_COVERAGE`).
 
     Returns
     -------
     dict
         The JSON-safe content of ``results.json``: ``title``, ``created``, ``command``, ``recipes``,
-        ``status``, ``versions``, ``summary``, ``force_budget`` (``None`` without a pump stage), ``stages``
-        and ``figures`` (PNG paths relative to the output root, by stage).
+        ``status``, ``versions``, ``summary``, ``force_budget`` (``None`` without a pump stage), ``coverage``
+        (what the coverage studies of the estimators measured, :class:`~checkvalve.report.coverage.CoverageSummary`;
+        ``None`` without a summary), ``stages`` and ``figures`` (PNG paths relative to the output root, by stage).
+
+    Raises
+    ------
+    DatasetError
+        The coverage summary exists but is malformed (one line naming the file and the key).
     """
+    summary = load_coverage(coverage)
     return json_safe(
         {
             "title": "checkvalve calibration report",
@@ -177,6 +188,7 @@ def build_results(stages: Mapping, recipes_dir: Path, command: str) -> dict:
             "versions": versions(),
             "summary": _summary(stages),
             "force_budget": _force_budget(stages),
+            "coverage": summary.to_dict() if summary is not None else None,
             "stages": {
                 n: {**s.to_dict(), "cached": s.cached, "data": s.data.to_dict() if s.data is not None else {}}
                 for n, s in stages.items()

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+from checkvalve.report.html_coverage import coverage_note, coverage_of, no_coverage_note
 from checkvalve.report.html_design import design_section
 from checkvalve.report.html_pump import budgets_section, force_budget_section, predictions_section
 from checkvalve.report.markup import esc, figures, num, status, table
@@ -107,6 +108,7 @@ def _optics(results: dict, stages: Mapping, root: Path) -> str:
         if st.ok:
             rows = [[cell(k, m) for _, cell in columns] for k, m in getattr(st.data, key).items()]
             out.append(table([c for c, _ in columns], rows) + note)
+            out.append(no_coverage_note("benchmarks/bench_coverage.py has no study of the optics chain"))
         out.append(figures(results, root, name))
     return "".join(out)
 
@@ -133,6 +135,7 @@ def _cd(results: dict, stages: Mapping, root: Path) -> str:
                 f"does Cd depend on the opening? F-test p = {num(d.opening_dependence_p_value, 3)}. "
                 f"Converged: {num(d.success)} ({esc(d.message)}).</p>"
             )
+            out.append(coverage_note(coverage_of(results), "cd"))
         out.append(figures(results, root, name))
     return "".join(out)
 
@@ -198,8 +201,23 @@ def _contact(results: dict, stages: Mapping, root: Path) -> str:
                 + ", ".join(f"{esc(k)} {num(v, 3)}" for k, v in scale.sensitivity.items())
                 + ".</p>"
             )
+        out.append(_contact_coverage(coverage_of(results), d))
         out.append(figures(results, root, name))
     return "".join(out)
+
+
+def _contact_coverage(coverage, fit) -> str:
+    """The contact study's quantities of this fit's valve and free parameters, and the parameters it lacks."""
+    study = coverage.study("contact") if coverage is not None else None
+    if study is None:
+        return coverage_note(coverage, "contact")  # the note that there is none
+    labels = {"valve": fit.valve, "parameter": tuple(fit.parameter_order)}
+    studied = {q.labels.get("parameter") for q in study.quantities if q.labels.get("valve") == fit.valve}
+    out = coverage_note(coverage, "contact", labels)
+    missing = [n for n in fit.parameter_order if n not in studied]
+    if studied and missing:
+        out += no_coverage_note(f"for {', '.join(missing)}: the contact study holds them at their true values")
+    return out
 
 
 def _provenance(results: dict, stages: Mapping) -> str:

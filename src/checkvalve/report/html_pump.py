@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+from checkvalve.report.html_coverage import coverage_note, coverage_of
 from checkvalve.report.markup import esc, figures, num, status, table
 from checkvalve.workflow.prediction import RETRY_TIGHTENING
 
@@ -162,6 +163,7 @@ def predictions_section(results: dict, stages: Mapping, root: Path) -> str:
             "<code>--only routes</code> and <code>--only prediction</code>); for the other groups, the Monte Carlo "
             "one where the second-order term is a sizeable fraction of u.</p>"
         )
+        out.append(coverage_note(coverage_of(results), "prediction"))
         out.append(figures(results, root, name))
     return "".join(out)
 

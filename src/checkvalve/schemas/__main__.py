@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 
+from checkvalve.report.coverage import CoverageSummary
 from checkvalve.schemas import schema_path
 from checkvalve.workflow.results import STAGE_RESULTS
 from checkvalve.workflow.runner import RESULT_FILE, StageResult
@@ -15,7 +16,10 @@ from checkvalve.workflow.runner import RESULT_FILE, StageResult
 __all__ = ["SCHEMAS", "main"]
 
 #: schema name (the result file's stem) -> the record it describes
-SCHEMAS = {RESULT_FILE[kind].removesuffix(".json"): cls for kind, cls in STAGE_RESULTS.items()} | {"stage": StageResult}
+SCHEMAS = {RESULT_FILE[kind].removesuffix(".json"): cls for kind, cls in STAGE_RESULTS.items()} | {
+    "stage": StageResult,
+    "coverage": CoverageSummary,
+}
 
 
 def main() -> None:
