@@ -3,6 +3,7 @@ losses, criteria), and its contact bounds in SI: :func:`checkvalve.workflow.reci
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 from checkvalve.choices import LOSSES, PHASES, VALVES
@@ -72,6 +73,9 @@ def check_values(recipe: Recipe) -> None:
         for name in free:
             _choice(recipe, "fit.free", name, FREE_PARAMETERS)
         _choice(recipe, "options.phases", get("options.phases", "firm"), PHASES)
+        seating = get("options.seating_sigma_um", 2.0)
+        if not (math.isfinite(seating) and seating >= 0):
+            raise recipe.error("options.seating_sigma_um", f"expected a repeatability >= 0 [um], not {seating!r}")
         for name, pair in get("fit.bounds", {}).items():
             key = f"fit.bounds.{name}"
             if name not in free:

@@ -97,6 +97,8 @@ KINDS: dict[str, dict[str, tuple[str, bool, tuple[str, ...]]]] = {
         "options.max_iter": ("int", False, ()),
         "options.mask_invalid": ("bool", False, ()),
         "options.keep_outliers": ("bool", False, ()),
+        "options.seating_sigma_um": ("float", False, ()),
+        "options.assume_seating": ("bool", False, ()),
     },
     "design_cd": {
         "inputs.data": (_FILE, True, ()),

@@ -231,6 +231,8 @@ def _run_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: R
         max_iter=r.get("options.max_iter", 500),
         mask_invalid=r.get("options.mask_invalid", False),
         reject_outliers=not r.get("options.keep_outliers", False),
+        seating_sigma=r.get("options.seating_sigma_um", 2.0) * 1e-6,
+        seating_estimate=not r.get("options.assume_seating", False),
         bounds=contact_bounds(r),
     )
     imported = [inputs[n].out_dir / IMPORTED_TRACE for n in r.needs.get("inputs.traces_from", ())]

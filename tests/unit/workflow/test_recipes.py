@@ -82,6 +82,12 @@ def test_the_shipped_recipes_load_in_dependency_order():
             r"fit\.bounds\.k_seat: expected a number in N/m",
         ),
         ("contact_inlet", 'k_seat = ["1e3 N/m", "1e12 N/m"]', 'k_seat = ["1e12 N/m", "1e3 N/m"]', r"0 < lower < upper"),
+        (
+            "contact_inlet",
+            "profiles = true",
+            "profiles = true\nseating_sigma_um = -2",
+            r"options\.seating_sigma_um: expected a repeatability >= 0 \[um\], not -2",
+        ),
     ],
 )
 def test_a_bad_recipe_is_one_error_naming_the_recipe_and_the_key(recipes, name, old, new, message):
