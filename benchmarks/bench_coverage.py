@@ -450,6 +450,7 @@ def contact(
             wald = {n: [] for n in free}
             profile = {n: [] for n in free}
             z = {n: [] for n in free}
+            prior_led = dict.fromkeys(free, 0)  # fits whose error is the prior's, not the data's
             failed = 0
             for seed in range(first_seed, first_seed + seeds):
                 noisy = with_noise(clean, seed)  # 3 um on positions, 3 kPa on each pressure
@@ -466,11 +467,19 @@ def contact(
                     zn = (np.log(p.value) - np.log(truth[n])) / (p.stderr / p.value)
                     z[n].append(zn)
                     wald[n].append(abs(zn) <= stats.t.ppf(0.975, p.dof or np.inf))  # None: infinite
+                    prior_led[n] += p.stderr / p.value > 0.5 * settings.prior_decades * np.log(10.0)
                     lo, hi = p.ci95_profile  # None: the profile never crosses, unbounded on that side
                     profile[n].append((lo is None or lo <= truth[n]) and (hi is None or truth[n] <= hi))
             elapsed = time.perf_counter() - t0
+            led = ", ".join(f"ln {n} in {k}" for n, k in prior_led.items() if k)
             notes.append(
                 f"{valve} seat x {factor:g}: {seeds - failed} fits, {failed} failed, {elapsed / seeds:.1f} s per fit"
+                + (
+                    f"; the prior (its centre the truth) sets the standard error, above half its "
+                    f"{settings.prior_decades:g} decades, so z says nothing there: {led}"
+                    if led
+                    else ""
+                )
             )
             print(f"  {notes[-1]}")
             case = f"{valve} seat x {factor:g}"

@@ -34,7 +34,7 @@ def test_contact_writes_results_and_an_overlay(capsys, tmp_path, trace_file):
     assert re.search(r"^  k_seat .*\]  identifiable  \[N/m\]$", text, re.MULTILINE), text  # the verdict column
     assert "profile k_seat" in err  # progress while the profiles run
     # one seat window in one revolution: the seating repeatability is assumed, and the table says so
-    assert "seating repeatability, seat (1 window(s)): 2 um, assumed: one window cannot show its scatter" in text
+    assert "seating repeatability, seat (1 seating(s)): 2 um, assumed: one seating cannot show its scatter" in text
     names = sorted(p.name for p in out.iterdir())
     assert names == [
         ".checkvalve.json",

@@ -69,7 +69,8 @@ def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
     # too, since its windows show no seating scatter beyond their noise (the SYNTHETIC discs seat repeatably)
     inlet = results["stages"]["contact_inlet"]["data"]
     assert inlet["parameters"]["k_seat"]["identifiability"] == "identifiable"
-    assert all(t["estimated"] and t["sigma_um"] < 0.3 for t in inlet["seating"])
+    assert [t["contact"] for t in inlet["seating"]] == ["seat"]
+    assert inlet["seating"][0]["estimated"] and inlet["seating"][0]["sigma_um"] < 0.3
     assert [g["name"] for g in pump["groups"]] == [
         "cd",
         "contact_inlet",

@@ -46,9 +46,10 @@ def profile_likelihood(
     doubles while the profile stays flat, up to four times ``step``, for at most ``max_steps`` points
     a side, and a side ends once the rise passes 1.5 ``threshold``, or once the profile is flat there:
     ``flat_points`` points in a row at the full step (``4 step``), each within ``flat_rise`` times
-    ``threshold`` of the point before it and all below ``threshold``: taken as a parameter the data do not
-    bound on that side (no crossing there), which is what the points out to the search bound give for the
-    stop parameters of the shipped fits, at a fraction of the solves. Each point records the other
+    ``threshold`` of the point before it and all below ``threshold``, and one solve at the search bound
+    still below ``threshold`` (no crossing on that side, as the points out to the bound would show, at a
+    fraction of the solves; if the bound's point is above it, the side steps on to find the crossing).
+    Each point records the other
     parameters that lie within ``at_bound`` of a search bound there (see :func:`crossing`). ``display``
     turns a coordinate into the value shown by ``progress``.
 
@@ -105,50 +106,66 @@ def profile_likelihood(
     base = float(misfit[0] + np.sum(prior) - prior[j])
     points = [(float(w_opt[j]), 0.0, ())]
     best = None  # (objective with every prior, w) of the lowest profile point
+
+    def solve_at(value, w_prev, lam_x, lam_g):
+        """Parameter ``j`` fixed at ``value``, the others re-optimised: (sol, w, delta, pinned), or None."""
+        nonlocal best
+        lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
+        lbx[j] = ubx[j] = value
+        w0 = w_prev.copy()
+        w0[j] = value
+        s, w_new, status, _ = problem.solve(w0, lbx, ubx, lam_x, lam_g)
+        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            # a cold start from a forward simulation at this value before giving up on the side
+            w0 = problem.w0_builder(np.where(np.arange(problem.n_theta) == j, value, w_prev[: problem.n_theta]))
+            s, w_new, status, _ = problem.solve(w0, lbx, ubx)
+            if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+                log.info("profile of %s: no solution at %g (%s); side ends", name, value, status)
+                return None
+        mf, pr = (np.asarray(v).ravel() for v in problem.objective_parts(w_new))
+        delta = float(mf[0] + np.sum(pr) - pr[j]) - base
+        pinned = tuple(
+            k
+            for k in range(problem.n_theta)
+            if k != j and min(w_new[k] - problem.lbx[k], problem.ubx[k] - w_new[k]) < at_bound
+        )
+        total = float(mf[0] + np.sum(pr))
+        if best is None or total < best[0]:
+            best = (total, w_new.copy())
+        if progress is not None:
+            progress(f"profile {name}: {display(value):.4g} -> delta chi2 {delta:.3g}")
+        return s, w_new, delta, pinned
+
     for direction in (-1.0, 1.0):
         w_prev, lam_x, lam_g = w_opt.copy(), np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()
         delta_theta = first_step * direction
-        value, last, flat = float(w_opt[j]), 0.0, 0
+        value, last, flat, probe = float(w_opt[j]), 0.0, 0, bool(flat_points)
+        bound = float(problem.lbx[j] if direction < 0 else problem.ubx[j])
         for _ in range(max_steps):
-            bound = problem.lbx[j] if direction < 0 else problem.ubx[j]
             if (value - bound) * direction >= 0:
                 break
             value = float(np.clip(value + delta_theta, problem.lbx[j], problem.ubx[j]))
-            lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
-            lbx[j] = ubx[j] = value
-            w0 = w_prev.copy()
-            w0[j] = value
-            s, w_new, status, _ = problem.solve(w0, lbx, ubx, lam_x, lam_g)
-            if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-                # a cold start from a forward simulation at this value before giving up on the side
-                w0 = problem.w0_builder(np.where(np.arange(problem.n_theta) == j, value, w_prev[: problem.n_theta]))
-                s, w_new, status, _ = problem.solve(w0, lbx, ubx)
-                if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-                    log.info("profile of %s: no solution at %g (%s); side ends", name, value, status)
-                    break
-            mf, pr = (np.asarray(v).ravel() for v in problem.objective_parts(w_new))
-            delta = float(mf[0] + np.sum(pr) - pr[j]) - base
-            pinned = tuple(
-                k
-                for k in range(problem.n_theta)
-                if k != j and min(w_new[k] - problem.lbx[k], problem.ubx[k] - w_new[k]) < at_bound
-            )
+            solved = solve_at(value, w_prev, lam_x, lam_g)
+            if solved is None:
+                break
+            s, w_new, delta, pinned = solved
             points.append((value, delta, pinned))
-            total = float(mf[0] + np.sum(pr))
-            if best is None or total < best[0]:
-                best = (total, w_new.copy())
-            if progress is not None:
-                progress(f"profile {name}: {display(value):.4g} -> delta chi2 {delta:.3g}")
             if delta > threshold * 1.5:
                 break
             at_full_step = abs(delta_theta) >= 4.0 * step
             flat = flat + 1 if at_full_step and abs(delta - last) < flat_rise * threshold and delta < threshold else 0
-            if flat_points and flat >= flat_points:
-                log.info("profile of %s: flat for %d points up to %g; side ends", name, flat, value)
-                break
+            lam = (np.asarray(s["lam_x"]).ravel(), np.asarray(s["lam_g"]).ravel())
+            if probe and flat >= flat_points and (bound - value) * direction > 0:
+                # flat for flat_points full steps: one solve at the search bound decides whether the side ends
+                there = solve_at(bound, w_new, *lam)
+                if there is not None and there[2] < threshold:
+                    points.append((bound, there[2], there[3]))
+                    log.info("profile of %s: flat, and below the threshold at the bound %g; side ends", name, bound)
+                    break
+                probe = False  # it rises before the bound: step on to find where
             if delta - last < 0.25 * threshold:  # flattish: widen the step
                 delta_theta = min(abs(delta_theta) * 2.0, 4.0 * step) * direction
-            w_prev, lam_x, lam_g, last = w_new, np.asarray(s["lam_x"]).ravel(), np.asarray(s["lam_g"]).ravel(), delta
+            w_prev, (lam_x, lam_g), last = w_new, lam, delta
     return tuple(sorted(points)), best
 
 

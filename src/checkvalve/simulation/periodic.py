@@ -70,8 +70,6 @@ class PeriodicSolution:
     #: mean load pressure over the periodic revolution minus its target [Pa] (None without target)
     load_pressure_error: float | None
     wall_time: float
-    #: the slow-direction Jacobian last used (``jacobian_guess`` of a nearby problem's solve)
-    jacobian: np.ndarray | None = None
 
 
 def initial_guess(pset: ParameterSet, condition: OperatingCondition) -> tuple[np.ndarray, float]:
@@ -180,7 +178,7 @@ def cyclic_steady_state(
     progress : callable or None, optional
         Called as ``progress(iteration, residual)`` after each revolution.
     jacobian_guess : numpy.ndarray or None, optional
-        The :attr:`PeriodicSolution.jacobian` of a nearby problem with the same condition, used until the
+        The slow-direction Jacobian of a nearby problem with the same condition (:func:`slow_jacobian`), used until the
         residual stops falling by :data:`_REFRESH_RATIO` per iteration; default: computed at the start.
 
     Returns
@@ -263,5 +261,4 @@ def cyclic_steady_state(
         slow_correction=slow,
         load_pressure_error=(g * 1e6 if target is not None else None),
         wall_time=time.perf_counter() - start,
-        jacobian=jac,
     )

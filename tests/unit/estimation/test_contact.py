@@ -101,10 +101,25 @@ def test_noise_free_recovery_to_1e_3_with_the_seating_term_measured(simulator, p
     so the seating term is off and nothing moves the optimum along the k-c ridge."""
     r = fit(synthetic(simulator, revolutions=3), "delivery", free=("k_seat", "c_seat"))
     seat = next(t for t in r.record.seating if t.contact == "seat")
-    assert (seat.windows, seat.estimated, seat.sigma_um) == (2, True, 0.0)
+    assert (seat.seatings, seat.estimated, seat.sigma_um) == (2, True, 0.0)
     for name in ("k_seat", "c_seat"):
         assert r.estimate(name).value == pytest.approx(getattr(pset.delivery, name), rel=1e-3)
         assert r.estimate(name).dof is None  # no estimated seating share: a known variance
+
+
+def test_a_window_split_by_a_spike_is_still_one_seating(simulator, pset):
+    """A 60 um spike left out of the fit splits the delivery's one seat window of one revolution in two; the
+    two pieces are one seating, whose scatter no data can show: the assumed repeatability, not an estimate
+    from two halves of the same seating."""
+    traces = synthetic(simulator, noise_x=3e-6, noise_p=3e3, seed=4)
+    x = traces.channels["delivery_position"].copy()
+    x[350] += 60e-6
+    spiked = Traces({**traces.channels, "delivery_position": x}, traces.pump_speed_rpm, "simulated")
+    e = prepare_experiment(spiked, "delivery", pset, ContactSettings(), "spiked")
+    seat = [w for w in e.windows if w.contact == "seat"]
+    assert len(seat) == 2 and seat[0].seating == seat[1].seating
+    r = fit_contact([e], pset, "delivery", ("k_seat", "c_seat"), profiles=False)
+    assert [(t.seatings, t.sigma_um, t.estimated) for t in r.record.seating if t.contact == "seat"] == [(1, 2.0, False)]
 
 
 def test_seating_scatter_is_measured_from_the_windows(simulator, pset):
@@ -119,10 +134,10 @@ def test_seating_scatter_is_measured_from_the_windows(simulator, pset):
     errors = np.random.default_rng(22).normal(0.0, 2e-6, len(e.windows))  # SYNTHETIC seatings, 2 um sd
     scattered = fit_contact([with_seating_errors(e, pset, "delivery", errors)], pset, "delivery", free, profiles=True)
     seat = next(t for t in scattered.record.seating if t.contact == "seat")
-    assert seat.windows == 4 and seat.estimated and 0.5 < seat.sigma_um < 4.0
+    assert seat.seatings == 4 and seat.estimated and 0.5 < seat.sigma_um < 4.0
     k, k_plain = scattered.estimate("k_seat"), plain.estimate("k_seat")
     assert k.stderr > 3 * k_plain.stderr  # the scatter widens the interval of the stiffness it is confounded with
-    assert 1.0 < k.dof < 10.0  # Welch-Satterthwaite: the seating share has 4 - 1 degrees of freedom
+    assert 3.0 <= k.dof < 10.0  # Welch-Satterthwaite: (4 - 1) (var / its seating share)^2
     assert plain.record.seating[0].sigma_um < 0.25  # without the errors, the windows scatter as their noise makes them
     (lo, hi), (lo_plain, hi_plain) = k.ci95_profile, k_plain.ci95_profile
     # the profile's threshold is Student's t quantile squared: wider than the stderr ratio alone makes it

@@ -58,11 +58,12 @@ def test_a_flat_side_ends_early_with_the_verdict_and_crossing_of_the_whole_profi
     early, whole = KnownProfile(quadratic_below_flat_above), KnownProfile(quadratic_below_flat_above)
     short, full = run(early), run(whole, flat_points=0)
     assert max(t for t, _, _ in full) == 12.0  # without the rule the side goes out to the search bound
-    assert max(t for t, _, _ in short) < 6.0  # three points at the full step (1 decade) after the step grew
+    # three points at the full step (1 decade) after the step grew, then one solve at the search bound
+    assert sorted(t for t, _, _ in short)[-2:][0] < 6.0 and max(t for t, _, _ in short) == 12.0
     lo, hi = ends(short)
     assert (lo, hi) == ends(full) and hi is None  # lower_bound_only both ways, the same lower end
     assert lo == pytest.approx(-np.sqrt(THRESHOLD / 10.0), rel=1e-12)  # sqrt interpolation: exact for a quadratic
-    assert early.solves <= whole.solves - 6
+    assert early.solves <= whole.solves - 5
 
 
 def test_a_slow_steady_rise_is_not_flat_and_still_crosses():
@@ -82,3 +83,18 @@ def test_a_profile_flat_for_fewer_points_than_the_rule_asks_still_crosses_where_
     problem = KnownProfile(shape)
     points = run(problem)
     assert ends(points)[1] is not None and ends(points)[1] == ends(run(KnownProfile(shape), flat_points=0))[1]
+
+
+@pytest.mark.parametrize(
+    "shape",
+    [
+        lambda t: 10.0 * t * t if t < 0 else (0.0 if t < 5.0 else 50.0 * (t - 5.0)),  # flat 3+ decades, then a wall
+        lambda t: 10.0 * t * t if t < 0 else (0.9 * THRESHOLD if t < 6.0 else 0.9 * THRESHOLD + 50.0 * (t - 6.0)),
+    ],
+    ids=["flat-then-wall", "plateau-below-threshold-then-wall"],
+)
+def test_a_rise_after_the_flat_points_is_found_by_the_solve_at_the_bound(shape):
+    """Flat for more than flat_points full steps, then a rise before the search bound: the solve at the bound
+    sees it, and the side steps on to the same crossing the whole profile gives (not an open side)."""
+    hi = ends(run(KnownProfile(shape)))[1]
+    assert hi is not None and hi == ends(run(KnownProfile(shape), flat_points=0))[1]

@@ -35,20 +35,21 @@ dynamics, which Newton-based IPOPT needs. Each window is a multiple-shooting seg
 - the seating is not perfectly repeatable: a disc that is not constrained in rotation seats a little
   differently each time, and a load-dependent change of seating (tilt, O-ring) of a few micrometres
   looks exactly like elastic deflection (the paper's "varying seating distance", Section 5). Each
-  window can therefore carry one unknown position error proportional to its load (the push of pressure
-  and spring, scaled to 1 at its largest), drawn with a standard deviation sigma, the seating
-  repeatability. What all seatings share is indistinguishable from deflection, and is what the fitted
-  stiffness means (how the seated disc yields under load); what varies from one seating to the next
-  shows as scatter between the windows. Where a contact has two or more windows, the fit measures that
-  scatter: a first fit without the term, each window's residual projected on its load shape, and the
-  DerSimonian-Laird estimate of the variance beyond what the position noise explains; where it is
-  above zero the fit is repeated with the term and that sigma, and each parameter's standard error
-  gets the Welch-Satterthwaite degrees of freedom of the scatter's share (``windows - 1``), its profile
-  threshold Student's t quantile squared. Repeatable seatings (the synthetic data) therefore cost
-  nothing, and noise-free data are fitted exactly. One window cannot show its scatter: there
-  ``seating_sigma`` (2 um) is assumed. Without any seating term, white noise would let thousands of
-  samples average a 0.6 um deflection of a 1e9 N/m seat into a confident stiffness whether the seat
-  is repeatable or not;
+  seating (a window, or the pieces of one that invalid samples split) can therefore carry one unknown
+  position error proportional to its load (the push of pressure and spring, scaled to 1 at its
+  largest), drawn with a standard deviation sigma, the seating repeatability. What all seatings share
+  is indistinguishable from deflection, and is what the fitted stiffness means (how the seated disc
+  yields under load); what varies from one seating to the next shows as scatter between them. Where a
+  contact has two or more seatings, the fit measures that scatter: a first fit without the term, each
+  seating's residual projected on its load shape, and the DerSimonian-Laird estimate of the variance
+  beyond what the position noise explains; where it is above zero the fit is repeated with the term
+  and that sigma, and each parameter's standard error gets the Welch-Satterthwaite degrees of freedom
+  of the scatter's share (its contact's ``seatings - 1``; the noise's share from the first fit's
+  covariance at the same optimum), its profile threshold Student's t quantile squared. Repeatable
+  seatings (the synthetic data) therefore cost nothing, and noise-free data are fitted to 1e-3 (the
+  test's tolerance). One seating cannot show its scatter: there ``seating_sigma`` (2 um) is assumed.
+  Without any seating term, white noise would let thousands of samples average a 0.6 um deflection of
+  a 1e9 N/m seat into a confident stiffness whether the seat is repeatable or not;
 - IPOPT uses the exact Hessian of the Lagrangian from CasADi. Without the contact switch the window
   dynamics are only bilinear in the parameters and the states, and Newton converges in 10-20
   iterations; with the switch (or its smoothed form) the Hessian carries the contact's enormous
@@ -64,7 +65,8 @@ The covariance is the parameter block of the inverse KKT matrix of the Gauss-New
 optimum (the Laplace approximation, prior included). For each free parameter a profile likelihood
 re-optimises the others (warm-started) on a grid stepping out from the optimum; the profile's
 objective leaves out that parameter's own prior. Where it rises by the chi-square threshold (95 %, one
-degree of freedom, scaled by the reduced chi-square if above one) on both sides the parameter is
+degree of freedom, or t squared at a finite dof, scaled by the reduced chi-square if above one) on both
+sides the parameter is
 ``identifiable`` with that interval; on one side only, ``lower_bound_only`` or ``upper_bound_only``
 with the bound; on neither, within the parameter's bounds, ``not_identifiable``. A rise that happens
 only where another free parameter sits at its search bound is no interval end: it is the search

@@ -88,11 +88,16 @@ class Window:
         Last sample, inclusive.
     contact : str
         ``"seat"``, ``"stop"`` or ``"switched"``.
+    seating : int or None, optional
+        Which seating of the disc the window belongs to (an id within its experiment): windows that only
+        invalid or rejected samples separate are pieces of one seating and share its seating error; None:
+        a seating of its own.
     """
 
     start: int
     stop: int
     contact: str
+    seating: int | None = None
 
     @property
     def intervals(self) -> int:
@@ -191,13 +196,15 @@ def _revolution_slices(t: np.ndarray, crank: CrankFit, wanted) -> list[slice]:
 
 
 def _firm_windows(
-    x, dP, pset: ParameterSet, valve: str, sigma_x, sigma_dP, settings: ContactSettings
+    x, dP, pset: ParameterSet, valve: str, sigma_x, sigma_dP, settings: ContactSettings, cuts=()
 ) -> tuple[Window, ...]:
-    """Runs of firm contact; a window never spans an invalid (NaN) sample of ``x`` or ``dP``."""
+    """Runs of firm contact; a window never spans an invalid (NaN) sample of ``x`` or ``dP``, nor a cut
+    between revolutions (a sample index ``c`` of ``cuts``: samples ``c`` and ``c + 1`` are not adjacent).
+    Windows that only invalid samples separate are pieces of one seating (one ``seating`` id)."""
     d = pset.disc
     x_stop = pset.valve(valve).x_stop
     if settings.phases == "all":
-        return (Window(0, int(x.size) - 1, "switched"),)
+        return tuple(Window(a, b, "switched", k) for k, (a, b) in enumerate(_pieces(0, int(x.size) - 1, cuts)))
     push = dP * circle_area(d.d_valve) + spring_force(x, d.k_spring, d.x_preload)  # Eqs. (13)-(14)
     margin = settings.margin_sigmas * sigma_dP * circle_area(d.d_valve)
     if settings.phases == "position":
@@ -206,14 +213,29 @@ def _firm_windows(
     valid = np.isfinite(x) & np.isfinite(dP)
     seat = (x < band) & (push < -margin)
     stop = (x > x_stop - band) & (push > margin)
-    out = []
+    out, seating = [], 0
     for contact, mask in (("seat", seat), ("stop", stop)):
-        mask = _close_gaps(mask, _MAX_GAP) & valid
-        edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
-        for a, b in zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0] - 1, strict=True):
-            if b - a + 1 >= settings.min_window:
-                out.append(Window(int(a), int(b), contact))
+        firm = _close_gaps(mask, _MAX_GAP) & valid
+        # a seating: a run of contact or of samples that cannot tell (invalid), within one revolution's piece
+        for a0, b0 in _runs(_close_gaps(mask | ~valid, _MAX_GAP)):
+            for a1, b1 in _pieces(a0, b0, cuts):
+                for a, b in _runs(firm[a1 : b1 + 1]):
+                    if b - a + 1 >= settings.min_window:
+                        out.append(Window(a1 + a, a1 + b, contact, seating))
+                seating += 1
     return tuple(sorted(out, key=lambda w: w.start))
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The inclusive ``(start, stop)`` runs of True in ``mask``."""
+    edges = np.diff(np.concatenate([[0], np.asarray(mask, dtype=int), [0]]))
+    return [(int(a), int(b)) for a, b in zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0] - 1, strict=True)]
+
+
+def _pieces(start: int, stop: int, cuts) -> list[tuple[int, int]]:
+    """``start..stop`` cut after each sample index of ``cuts`` inside it."""
+    inside = [int(c) for c in cuts if start <= c < stop]
+    return list(zip([start, *[c + 1 for c in inside]], [*inside, stop], strict=True))
 
 
 def _close_gaps(mask: np.ndarray, gap: int) -> np.ndarray:
@@ -370,15 +392,13 @@ def prepare_experiment(
             f"{where}: the {valve} valve never opens in the data (largest position "
             f"{np.nanmax(x_used) * 1e6:.3g} um, below {opening * 1e6:.3g} um)"
         )
-    windows = _firm_windows(x_used, dP_used, pset, valve, sigma_x, sigma_dP, settings)
+    gaps = np.diff(t_used)
+    cuts = np.nonzero(gaps > 1.5 * np.median(gaps))[0]  # windows must not span a cut between revolutions
+    windows = _firm_windows(x_used, dP_used, pset, valve, sigma_x, sigma_dP, settings, cuts)
     if not windows:
         raise DatasetError(
             f"{where}: the {valve} disc is never in firm contact with its seat or stop (no window to fit)"
         )
-    gaps = np.diff(t_used)
-    if np.any(gaps > 1.5 * np.median(gaps)):  # windows must not span a cut between revolutions
-        cuts = np.nonzero(gaps > 1.5 * np.median(gaps))[0]
-        windows = tuple(w2 for w in windows for w2 in _split(w, cuts) if w2.intervals + 1 >= settings.min_window)
     angle = np.degrees(np.mod(crank.angle(t_used), 2 * math.pi))
     return Experiment(
         source=where,
@@ -395,13 +415,6 @@ def prepare_experiment(
         averaged=bool(settings.phase_average and len(slices) > 1),
         rejected=rejected,
     )
-
-
-def _split(w: Window, cuts: np.ndarray) -> list[Window]:
-    inside = [c for c in cuts if w.start <= c < w.stop]
-    bounds = [w.start, *[c + 1 for c in inside]]
-    ends = [*inside, w.stop]
-    return [Window(a, b, w.contact) for a, b in zip(bounds, ends, strict=True)]
 
 
 def load_shape(e: Experiment, win: Window, pset: ParameterSet, valve: str) -> np.ndarray:

@@ -27,7 +27,7 @@ from checkvalve.estimation.contact.settings import (
     theta_of,
     value_of,
 )
-from checkvalve.estimation.contact.transcription import build_problem, covariance
+from checkvalve.estimation.contact.transcription import build_problem, covariance, seating_key
 from checkvalve.estimation.profile import profile_likelihood
 from checkvalve.parameters import ParameterSet
 from checkvalve.uncertainty.gum import welch_satterthwaite
@@ -104,7 +104,8 @@ def fit_contact(
     References
     ----------
     D. J. Venzon, S. H. Moolgavkar, Appl. Statist. 37 (1988) 87-94 (profile-likelihood intervals, the
-    threshold the chi-square quantile with one degree of freedom at ``settings.level``).
+    threshold the chi-square quantile with one degree of freedom at ``settings.level``; Student's t quantile
+    squared where a seating term estimated from the seatings' scatter gives the estimate finite dof).
     """
     settings = settings or ContactSettings()
     free = list(dict.fromkeys(free))
@@ -121,7 +122,8 @@ def fit_contact(
                 f"{len(e.windows)} window(s): a trace stuck at its rail, which the model cannot describe"
             )
     t_start = time.perf_counter()
-    windows = Counter(w.contact for e in experiments for w in e.windows)
+    # seatings per contact: windows that only invalid samples separate are pieces of one seating
+    windows = Counter(k[1] for k in {seating_key(i, w) for i, e in enumerate(experiments) for w in e.windows})
     estimated = {c for c, n in windows.items() if n >= 2 and settings.seating_estimate and settings.seating_sigma > 0}
     # the windows of an estimated contact are first fitted without the term: their scatter gives its sigma
     seating = {c: 0.0 if c in estimated else settings.seating_sigma for c in windows}
@@ -138,12 +140,12 @@ def fit_contact(
     theta0 = np.clip(theta0, problem.lbx[: len(free)], problem.ubx[: len(free)])
     sol, w_opt, status, iters = _solved(problem, problem.w0_builder(theta0))
     found = {c: _seating_scatter(problem, w_opt, experiments, pset, valve, c) for c in estimated}
-    noise_only, scatter_windows = None, 0  # the covariance without the estimated seating term, and its windows
+    pilot, drop = None, []  # the fit without the estimated seating terms, and their entries of the refit's unknowns
     if any(v > 0 for v in found.values()):  # refit with the seating term the windows' scatter calls for
-        noise_only = covariance(problem, w_opt)
-        scatter_windows = min(windows[c] for c, v in found.items() if v > 0)
+        pilot = problem
         seating.update(found)
         problem = build_problem(experiments, pset, valve, free, settings, seating)
+        drop = [j for k, j in problem.seating_index.items() if k[1] in estimated]
         sol, w_opt, status, more = _solved(problem, problem.w0_builder(theta0), iters)
         iters += more
     n_samples = sum(e.n_fitted for e in experiments)
@@ -162,10 +164,15 @@ def fit_contact(
         cov = covariance(problem, w_opt)
         theta = w_opt[: len(free)]
         threshold = _threshold(settings.level, math.inf, chi2_red)
+        # the same optimum without the estimated seating terms: the position noise's share of each variance
+        noise_only = covariance(pilot, np.delete(w_opt, drop)) if pilot is not None else None
         estimates, better = [], None
         for j, name in enumerate(free):
-            dof = math.inf if noise_only is None else _effective_dof(cov[j, j], noise_only[j, j], scatter_windows)
             contact = name.rsplit("_", 1)[-1]
+            scattered = [windows[c] for c in (contact,) if found.get(c, 0) > 0] or [
+                windows[c] for c, v in found.items() if v > 0
+            ]
+            dof = math.inf if pilot is None else _effective_dof(cov[j, j], noise_only[j, j], min(scattered))
             unseen = contact in ("seat", "stop") and not any(
                 w.contact in (contact, "switched") for e in experiments for w in e.windows
             )
@@ -267,25 +274,30 @@ def _solved(problem, w0: np.ndarray, before: int = 0):
 
 
 def _seating_scatter(problem, w: np.ndarray, experiments, pset: ParameterSet, valve: str, contact: str) -> float:
-    """The seating repeatability [m] the windows of ``contact`` show at the fit ``w`` (made without their term).
+    """The seating repeatability [m] the seatings of ``contact`` show at the fit ``w`` (made without their term).
 
-    Each window's residual projected on its load shape (:func:`load_shape`) is its seating error, with
-    the variance the position noise gives it; the scatter of these beyond that variance (DerSimonian-
-    Laird, :func:`~checkvalve.uncertainty.random_effects.between_variance`) is the repeatability. Their
-    common part is no scatter: the fitted stiffness takes it (it is how the seated disc yields under load).
+    Each seating's residual projected on its load shape (:func:`load_shape`; the windows of one seating
+    pooled) is its seating error, with the variance the position noise gives it; the scatter of these
+    beyond that variance (DerSimonian-Laird, :func:`~checkvalve.uncertainty.random_effects.between_variance`)
+    is the repeatability. Their common part is no scatter: the fitted stiffness takes it (it is how the
+    seated disc yields under load).
     """
     model = np.asarray(problem.residual_fn(w)).ravel()
-    errors, variances, at = [], [], 0
-    for e in experiments:
+    moments, at = {}, 0  # per seating (its windows pooled): sum of residual x shape, of shape^2 / sigma^2
+    for i, e in enumerate(experiments):
         for win in e.windows:
             n = win.intervals + 1
             if win.contact == contact:
                 shape = load_shape(e, win, pset, valve)
-                norm = float(shape @ shape)
-                errors.append(float((e.position[win.start : win.stop + 1] - model[at : at + n]) @ shape) / norm)
-                variances.append(e.sigma_x**2 / norm)
+                rs, ss = moments.get(seating_key(i, win), (0.0, 0.0))
+                residual = e.position[win.start : win.stop + 1] - model[at : at + n]
+                moments[seating_key(i, win)] = (
+                    rs + float(residual @ shape) / e.sigma_x**2,
+                    ss + float(shape @ shape) / e.sigma_x**2,
+                )
             at += n
-    return math.sqrt(between_variance(errors, variances))
+    errors = [rs / ss for rs, ss in moments.values()]
+    return math.sqrt(between_variance(errors, [1.0 / ss for _, ss in moments.values()]))
 
 
 def _effective_dof(var_total: float, var_noise: float, windows: int) -> float:

@@ -68,9 +68,9 @@ class SeatingRecord(Record):
     """The seating term of one contact's windows: its standard deviation and whether the data gave it."""
 
     contact: str  # "seat", "stop" or "switched"
-    windows: int
+    seatings: int  # the disc's seatings in these windows (a window split by invalid samples is one seating)
     sigma_um: float  # 0: no seating term in these windows
-    estimated: bool  # from the scatter of the windows (two or more); else the assumed seating_sigma
+    estimated: bool  # from the scatter between the seatings (two or more); else the assumed seating_sigma
 
 
 @dataclass(frozen=True)
@@ -241,11 +241,11 @@ class ContactFit(HtmlDisplay, Recorded):
         out.append(f"\n  rms residual {self.record.rms_residual_um:.2f} um, reduced chi-square {self.chi2_reduced:.3f}")
         for t in self.record.seating:
             how = (
-                "from the scatter of the windows"
+                "from the scatter between the seatings"
                 if t.estimated
-                else "assumed" + (": one window cannot show its scatter" if t.windows < 2 else "")
+                else "assumed" + (": one seating cannot show its scatter" if t.seatings < 2 else "")
             )
-            out.append(f"  seating repeatability, {t.contact} ({t.windows} window(s)): {t.sigma_um:.3g} um, {how}")
+            out.append(f"  seating repeatability, {t.contact} ({t.seatings} seating(s)): {t.sigma_um:.3g} um, {how}")
         for a, b, r in self.correlated_pairs:
             out.append(f"  strongly correlated: {a} and {b} ({r:+.3f})")
         return "\n".join(out)

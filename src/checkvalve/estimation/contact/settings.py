@@ -105,7 +105,8 @@ class ContactSettings:
         The most profile points per side.
     level : float, optional
         Confidence level of the profile intervals (the threshold is the chi-square quantile with one
-        degree of freedom, scaled by the reduced chi-square if above one).
+        degree of freedom, or Student's t quantile squared at an estimate's finite dof, scaled by the reduced
+        chi-square if above one).
     mask_invalid : bool, optional
         Leave invalid samples (NaN: dropouts, saturation, DAQ gaps) and positions beyond the valve's
         travel out of the fit (a window ends at them); false: such a sample is an error.

@@ -6,7 +6,7 @@ The transcription is described in the package docstring of :mod:`checkvalve.esti
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -19,7 +19,7 @@ from checkvalve.estimation.contact.settings import FREE_PARAMETERS, LINEAR_UNIT,
 from checkvalve.model import parameter_names, valve_only_model
 from checkvalve.parameters import ParameterSet
 
-__all__ = ["Problem", "build_problem", "covariance"]
+__all__ = ["Problem", "build_problem", "covariance", "seating_key"]
 
 _X_SCALE, _V_SCALE = 1e-3, 0.1  # states scaled to mm and 0.1 m/s
 _RADAU_A = np.array([[5.0 / 12.0, -1.0 / 12.0], [3.0 / 4.0, 1.0 / 4.0]])
@@ -62,6 +62,8 @@ class Problem:
         ``w ->`` the model's positions [m] at every fitted sample, windows in order.
     n_g : int
         Number of equality constraints.
+    seating_index : dict
+        :func:`seating_key` of each seating with a seating term -> the index of its error [um] in ``w``.
     """
 
     solver: ca.Function
@@ -76,6 +78,7 @@ class Problem:
     hessian: np.ndarray | sp.spmatrix
     residual_fn: ca.Function  # w -> model positions at the fitted samples
     n_g: int
+    seating_index: dict = field(default_factory=dict)  # seating_key -> index of its seating error in w
 
     def solve(self, w0, lbx=None, ubx=None, lam_x0=None, lam_g0=None):
         """IPOPT from ``w0`` (bounds default to the problem's; multipliers warm-start it): (sol, w, status, iters).
@@ -225,8 +228,8 @@ def build_problem(
     theta = ca.MX.sym("theta", n_theta)
     j_delay = free.index("delay") if "delay" in free else None
     j_offset = free.index("offset") if "offset" in free else None
-    blocks, cons, misfit, model_pos, inits = [], [], 0, [], []
-    for e in experiments:
+    blocks, cons, misfit, model_pos, inits, seatings = [], [], 0, [], [], {}
+    for i, e in enumerate(experiments):
         h = round(float(np.median(np.diff(e.time))), 12)
         for win in e.windows:
             a, b = win.start, win.stop
@@ -244,19 +247,25 @@ def build_problem(
             measured = ca.DM(e.position[a : b + 1]).T - offset
             predicted = X[0, :] * _X_SCALE
             sigma_s = seating.get(win.contact, 0.0)
-            if sigma_s > 0:  # um, times the window's normalised load
-                s_win = ca.MX.sym("seating")
-                blocks.append(s_win)
-                predicted = predicted + s_win * LINEAR_UNIT * ca.DM(load_shape(e, win, pset, valve)).T
-                misfit = misfit + (s_win * LINEAR_UNIT / sigma_s) ** 2
+            new_seating = False
+            if sigma_s > 0:  # um, times the window's normalised load; one unknown per seating (its pieces share it)
+                key = seating_key(i, win)
+                new_seating = key not in seatings
+                if new_seating:
+                    seatings[key] = ca.MX.sym("seating")
+                    blocks.append(seatings[key])
+                    misfit = misfit + (seatings[key] * LINEAR_UNIT / sigma_s) ** 2
+                predicted = predicted + seatings[key] * LINEAR_UNIT * ca.DM(load_shape(e, win, pset, valve)).T
             misfit = misfit + ca.sumsqr((predicted - measured) / e.sigma_x)
             model_pos.append(predicted.T + offset)
-            inits.append((e, win, h, sigma_s > 0))
+            inits.append((e, win, h, new_seating))
     theta_prior = np.array([theta_of(n, flat[keys[n]]) if keys[n] else 0.0 for n in free])
     prior_sigma = np.array([settings.prior_decades if FREE_PARAMETERS[n].scale == "log" else 100.0 for n in free])
     prior_terms = ((theta - ca.DM(theta_prior)) / ca.DM(prior_sigma)) ** 2
     f = misfit + ca.sum1(prior_terms)
     w = ca.vertcat(theta, *blocks)
+    offsets = np.cumsum([n_theta] + [b.numel() for b in blocks])
+    seating_index = {k: int(offsets[next(j for j, b in enumerate(blocks) if b is sym)]) for k, sym in seatings.items()}
     G = ca.vertcat(*cons)
     H = ca.hessian(f, w)[0]  # constant: the objective is quadratic in the unknowns (Gauss-Newton)
     opts = {
@@ -291,7 +300,13 @@ def build_problem(
         hessian=sp.csc_matrix(H_num.sparse() if hasattr(H_num, "sparse") else np.asarray(H_num)),
         residual_fn=ca.Function("model_positions", [w], [ca.vertcat(*model_pos)]),
         n_g=G.size1(),
+        seating_index=seating_index,
     )
+
+
+def seating_key(experiment: int, win) -> tuple:
+    """The seating a window of experiment number ``experiment`` belongs to (its pieces share one key)."""
+    return (experiment, win.contact, win.seating if win.seating is not None else ("window", win.start))
 
 
 def _initialiser(inits, interval, nsub, n_theta):
@@ -326,7 +341,7 @@ def _initialiser(inits, interval, nsub, n_theta):
                     f"{e.source}: the window at samples {win.start}-{win.stop} cannot be simulated from the "
                     "start values"
                 )
-            parts += [X.ravel(order="F"), Z.ravel(order="F"), [0.0] if seating else []]  # seating starts at zero
+            parts += [X.ravel(order="F"), Z.ravel(order="F"), [0.0] if seating else []]  # a new seating: at zero
         return np.concatenate(parts)
 
     return build
