@@ -67,8 +67,9 @@ def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
     assert delivery["monte_carlo"]["samples"] == 6
     # the calibrated seat parameters and their scale-factor groups are what is sampled: the inlet's stiff seat
     # too, since its windows show no seating scatter beyond their noise (the SYNTHETIC discs seat repeatably)
-    inlet = results["stages"]["contact_inlet"]["data"]
-    assert inlet["parameters"]["k_seat"]["identifiability"] == "identifiable"
+    inlet = results["stages"]["contact_inlet"]["data"]  # the reduced recipes: no profiles, so carried by its error
+    assert inlet["parameters"]["k_seat"]["identifiability"] == "not_profiled"
+    assert inlet["parameters"]["k_seat"]["stderr"] < 0.25 * inlet["parameters"]["k_seat"]["value"]
     assert [t["contact"] for t in inlet["seating"]] == ["seat"]
     assert inlet["seating"][0]["estimated"] and inlet["seating"][0]["sigma_um"] < 0.3
     assert [g["name"] for g in pump["groups"]] == [
@@ -103,6 +104,11 @@ def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
     answers = {name: c["answer"] for name, c in rig["contacts"].items()}
     assert answers == {"seat": "plan", "stop": "none"}
     assert "900 rpm, 4.655 MPa: 10" in page
+    # each contact fit says how its seating repeatability was obtained, and the table gives each error's dof
+    assert page.count("Seating repeatability (the per-seating") == 3 and '<th class="">its dof</th>' in page
+    for stage in ("contact_inlet", "contact_delivery", "contact_rig"):
+        for t in results["stages"][stage]["data"]["seating"]:  # as contact_fit.json keeps them
+            assert f"{t['contact']} ({t['seatings']} seating(s)): " in page
     assert "http://" not in page and "https://" not in page  # self-contained
     assert page.count("data:image/png;base64,") == len([f for fs in results["figures"].values() for f in fs])
 

@@ -159,6 +159,7 @@ def _contact(results: dict, stages: Mapping, root: Path) -> str:
                     esc(n),
                     num(p.value, 5),
                     num(p.stderr, 3),
+                    "∞" if p.dof is None else num(p.dof, 3),
                     num(with_scale.get(n), 3),
                     f"[{num(lo, 4)}, {num(hi, 4)}]",
                     f"<b>{esc(p.identifiability)}</b>" + (f" (bound {num(p.bound, 4)})" if p.bound else ""),
@@ -172,6 +173,7 @@ def _contact(results: dict, stages: Mapping, root: Path) -> str:
                     "parameter",
                     "value",
                     "std. error (fit)",
+                    "its dof",
                     "with scale factor",
                     "95 % profile interval",
                     "verdict",
@@ -193,6 +195,16 @@ def _contact(results: dict, stages: Mapping, root: Path) -> str:
             f"rms residual {num(d.rms_residual_um, 3)} µm, reduced chi-square {num(d.chi2_reduced, 3)}; "
             f"IPOPT {esc(d.status)} in {d.iterations} iterations. Correlations above 0.95: {pairs}.</p>"
             f"<p class='note'>Data: {exps}.</p>"
+        )
+        terms = "; ".join(
+            f"{esc(t.contact)} ({t.seatings} seating(s)): {num(t.sigma_um, 3)} µm, "
+            + ("from the scatter between the seatings" if t.estimated else "assumed")
+            for t in d.seating
+        )
+        out.append(
+            f"<p class='note'>Seating repeatability (the per-seating, load-proportional position error): {terms}. "
+            "Where it was estimated, a standard error's dof are those of the scatter's share (Welch-Satterthwaite), "
+            "and its profile threshold is Student's t squared.</p>"
         )
         if scale:
             out.append(

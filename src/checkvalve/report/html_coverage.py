@@ -136,6 +136,9 @@ def coverage_note(
     ]
     head_row = ["quantity", "held the truth", "coverage [95 %]", "band of a true 95 %", "verdict", "mean z",
                 "sd of z [band]", "verdict"]  # fmt: skip
-    return f"<p class='note'>{head}, in SYNTHETIC experiments with a known truth{_source(s)}:</p>" + table(
-        head_row, rows
+    notes = "; ".join((s.summary, *s.notes))  # how the study ran: it may not be this fit's regime
+    return (
+        f"<p class='note'>{head}, in SYNTHETIC experiments with a known truth{_source(s)}:</p>"
+        + table(head_row, rows)
+        + f"<p class='note'>The study: {esc(notes)}.</p>"
     )

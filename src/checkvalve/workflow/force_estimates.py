@@ -297,9 +297,19 @@ def _half_lift(angle: np.ndarray, x: np.ndarray, x_stop: float) -> float | None:
 
 
 def stiction_run(task: tuple):
-    """One film of Figure 16 (one executor task): ``task = (nominal, film)``, the stiction-free cyclic steady
-    state and the film thickness [m]; returns the cyclic steady state with stiction warm-started from the
-    nominal's, or the one-line reason it failed."""
+    """One film of Figure 16 (one executor task): the cyclic steady state with stiction.
+
+    Parameters
+    ----------
+    task : tuple
+        ``(nominal, film)``: the stiction-free cyclic steady state (a ``SimulationResult``) and the film
+        thickness [m].
+
+    Returns
+    -------
+    SimulationResult or str
+        The cyclic steady state with stiction, warm-started from the nominal's, or the one-line reason it failed.
+    """
     from checkvalve.parameters.loader import with_values
     from checkvalve.simulation.simulator import PumpSimulator
 
@@ -314,7 +324,22 @@ def stiction_run(task: tuple):
 
 def start_stiction_runs(nominal, executor, films: Sequence[float] = FIGURE16_FILMS_M) -> list:
     """:func:`stiction_run` of each film submitted to ``executor`` (e.g. ahead of the Monte Carlo solves, so
-    that they overlap): the futures, for :func:`stiction_study`'s ``solved``."""
+    that they overlap).
+
+    Parameters
+    ----------
+    nominal : SimulationResult
+        The stiction-free cyclic steady state at Figure 16's condition.
+    executor : concurrent.futures.Executor
+        Where the runs go.
+    films : sequence of float, optional
+        The film thicknesses [m] (default Figure 16's).
+
+    Returns
+    -------
+    list of concurrent.futures.Future
+        One per film, in order; their results are what :func:`stiction_study` takes as ``solved``.
+    """
     return [executor.submit(stiction_run, (nominal, h)) for h in films]
 
 

@@ -257,8 +257,18 @@ def solve_points(task: tuple) -> list[tuple[dict | str, bool]]:
 
 
 def nominal_state(task: tuple):
-    """The nominal cyclic steady state of one condition and its slow-direction Jacobian there (one executor
-    task): ``task = (pset, condition)``; returns ``(SimulationResult, jacobian)``.
+    """The nominal cyclic steady state of one condition and its slow-direction Jacobian there (one executor task).
+
+    Parameters
+    ----------
+    task : tuple
+        ``(pset, condition)``: the parameter set and the :class:`OperatingCondition`.
+
+    Returns
+    -------
+    tuple
+        ``(SimulationResult, jacobian)``, the Jacobian as :func:`checkvalve.simulation.periodic.slow_jacobian`
+        gives it (the Monte Carlo draws' ``jacobian_guess``).
 
     Raises
     ------
@@ -278,7 +288,27 @@ def nominal_state(task: tuple):
 
 
 def nominal_states(pset: ParameterSet, conditions: Sequence[OperatingCondition], executor) -> dict[str, tuple]:
-    """:func:`nominal_state` of every condition, side by side on ``executor``: by condition name."""
+    """:func:`nominal_state` of every condition, side by side on ``executor``.
+
+    Parameters
+    ----------
+    pset : ParameterSet
+        The calibrated parameter set.
+    conditions : sequence of OperatingCondition
+        The conditions.
+    executor : concurrent.futures.Executor
+        Where the solves go.
+
+    Returns
+    -------
+    dict of str to tuple
+        By condition name, :func:`nominal_state`'s ``(SimulationResult, jacobian)``.
+
+    Raises
+    ------
+    SolverError
+        If a nominal state does not converge.
+    """
     futures = {c.name: executor.submit(nominal_state, (pset, c)) for c in conditions}
     return {name: f.result() for name, f in futures.items()}
 

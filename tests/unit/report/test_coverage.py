@@ -121,6 +121,8 @@ def test_the_shipped_summary_reads_and_was_written_by_the_benchmark():
         assert study.command.startswith(f"python benchmarks/bench_coverage.py --only {study.name} ")
         assert "--write src/checkvalve/report/data/coverage.json" in study.command
         assert all(q.n + q.left_out == study.experiments for q in study.quantities)  # per case, every one counted
+        # from a clean checkout of a commit: the figures belong to that commit's code
+        assert study.commit is not None and study.modified == (), (study.name, study.modified)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -305,7 +305,20 @@ def build_problem(
 
 
 def seating_key(experiment: int, win) -> tuple:
-    """The seating a window of experiment number ``experiment`` belongs to (its pieces share one key)."""
+    """The seating a window belongs to: the pieces of one seating share the key.
+
+    Parameters
+    ----------
+    experiment : int
+        The window's experiment, its index in the fit's sequence.
+    win : Window
+        The window.
+
+    Returns
+    -------
+    tuple
+        ``(experiment, contact, seating id)``; a window without an id is a seating of its own.
+    """
     return (experiment, win.contact, win.seating if win.seating is not None else ("window", win.start))
 
 
