@@ -196,11 +196,7 @@ def _contact(results: dict, stages: Mapping, root: Path) -> str:
             f"IPOPT {esc(d.status)} in {d.iterations} iterations. Correlations above 0.95: {pairs}.</p>"
             f"<p class='note'>Data: {exps}.</p>"
         )
-        terms = "; ".join(
-            f"{esc(t.contact)} ({t.seatings} seating(s)): {num(t.sigma_um, 3)} µm, "
-            + ("from the scatter between the seatings" if t.estimated else "assumed")
-            for t in d.seating
-        )
+        terms = "; ".join(esc(t.describe()) for t in d.seating)
         out.append(
             f"<p class='note'>Seating repeatability (the per-seating, load-proportional position error): {terms}. "
             "Where it was estimated, a standard error's dof are those of the scatter's share (Welch-Satterthwaite), "

@@ -463,7 +463,8 @@ def with_seating_errors(e: Experiment, pset: ParameterSet, valve: str, errors) -
     valve : str
         ``"inlet"`` or ``"delivery"``.
     errors : array_like
-        One seating error per window of ``e`` [m], in the order of ``e.windows``.
+        One seating error per window of ``e`` [m], in the order of ``e.windows`` (the pieces of one seating,
+        windows with the same ``seating`` id, take the same error in the fit's model: give them one).
 
     Returns
     -------

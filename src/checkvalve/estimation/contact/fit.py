@@ -123,10 +123,10 @@ def fit_contact(
             )
     t_start = time.perf_counter()
     # seatings per contact: windows that only invalid samples separate are pieces of one seating
-    windows = Counter(k[1] for k in {seating_key(i, w) for i, e in enumerate(experiments) for w in e.windows})
-    estimated = {c for c, n in windows.items() if n >= 2 and settings.seating_estimate and settings.seating_sigma > 0}
-    # the windows of an estimated contact are first fitted without the term: their scatter gives its sigma
-    seating = {c: 0.0 if c in estimated else settings.seating_sigma for c in windows}
+    seatings = Counter(k[1] for k in {seating_key(i, w) for i, e in enumerate(experiments) for w in e.windows})
+    estimated = {c for c, n in seatings.items() if n >= 2 and settings.seating_estimate and settings.seating_sigma > 0}
+    # the seatings of an estimated contact are first fitted without the term: their scatter gives its sigma
+    seating = {c: 0.0 if c in estimated else settings.seating_sigma for c in seatings}
     problem = build_problem(experiments, pset, valve, free, settings, seating)
     flat = pset.flat()
     theta0 = np.array(
@@ -141,7 +141,8 @@ def fit_contact(
     sol, w_opt, status, iters = _solved(problem, problem.w0_builder(theta0))
     found = {c: _seating_scatter(problem, w_opt, experiments, pset, valve, c) for c in estimated}
     pilot, drop = None, []  # the fit without the estimated seating terms, and their entries of the refit's unknowns
-    if any(v > 0 for v in found.values()):  # refit with the seating term the windows' scatter calls for
+    scattered = {c: seatings[c] for c, sigma in found.items() if sigma > 0}  # contact -> its seatings
+    if scattered:  # refit with the seating term the seatings' scatter calls for
         pilot = problem
         seating.update(found)
         problem = build_problem(experiments, pset, valve, free, settings, seating)
@@ -169,10 +170,11 @@ def fit_contact(
         estimates, better = [], None
         for j, name in enumerate(free):
             contact = name.rsplit("_", 1)[-1]
-            scattered = [windows[c] for c in (contact,) if found.get(c, 0) > 0] or [
-                windows[c] for c, v in found.items() if v > 0
-            ]
-            dof = math.inf if pilot is None else _effective_dof(cov[j, j], noise_only[j, j], min(scattered))
+            dof = math.inf
+            if pilot is not None:  # the seatings of its own contact, or (offset, delay, ...) the fewest scattered
+                n_c = scattered.get(contact, min(scattered.values()))
+                dof = _effective_dof(cov[j, j], noise_only[j, j], n_c)
+            threshold_j = _threshold(settings.level, dof, chi2_red)
             unseen = contact in ("seat", "stop") and not any(
                 w.contact in (contact, "switched") for e in experiments for w in e.windows
             )
@@ -193,7 +195,7 @@ def fit_contact(
                         sol,
                         w_opt,
                         j,
-                        _threshold(settings.level, dof, chi2_red),
+                        threshold_j,
                         first_step=first,
                         step=settings.profile_step,
                         max_steps=settings.profile_max_steps,
@@ -207,9 +209,7 @@ def fit_contact(
                 )
                 if best is not None and (better is None or best[0] < better[0]):
                     better = best
-                est = estimate_from_profile(
-                    name, theta[j], cov[j, j], prof, _threshold(settings.level, dof, chi2_red), free, dof
-                )
+                est = estimate_from_profile(name, theta[j], cov[j, j], prof, threshold_j, free, dof)
             estimates.append(est)
         # a profile that went below the optimum found a better one: start again from there
         if better is None or better[0] > f_opt - _RESTART_FRACTION * threshold or restart == _MAX_RESTARTS:
@@ -253,7 +253,7 @@ def fit_contact(
             iterations=iters,
             n_samples=n_samples,
             n_windows=sum(len(e.windows) for e in experiments),
-            seating=tuple(SeatingRecord(c, n, seating[c] * 1e6, c in estimated) for c, n in sorted(windows.items())),
+            seating=tuple(SeatingRecord(c, n, seating[c] * 1e6, c in estimated) for c, n in sorted(seatings.items())),
             wall_time_s=time.perf_counter() - t_start,
             experiments=tuple(ExperimentRecord.of(e) for e in experiments),
         ),
@@ -289,9 +289,10 @@ def _seating_scatter(problem, w: np.ndarray, experiments, pset: ParameterSet, va
             n = win.intervals + 1
             if win.contact == contact:
                 shape = load_shape(e, win, pset, valve)
-                rs, ss = moments.get(seating_key(i, win), (0.0, 0.0))
+                key = seating_key(i, win)
+                rs, ss = moments.get(key, (0.0, 0.0))
                 residual = e.position[win.start : win.stop + 1] - model[at : at + n]
-                moments[seating_key(i, win)] = (
+                moments[key] = (
                     rs + float(residual @ shape) / e.sigma_x**2,
                     ss + float(shape @ shape) / e.sigma_x**2,
                 )
@@ -300,12 +301,12 @@ def _seating_scatter(problem, w: np.ndarray, experiments, pset: ParameterSet, va
     return math.sqrt(between_variance(errors, [1.0 / ss for _, ss in moments.values()]))
 
 
-def _effective_dof(var_total: float, var_noise: float, windows: int) -> float:
-    """Welch-Satterthwaite degrees of freedom of a variance whose seating share was estimated from ``windows``.
+def _effective_dof(var_total: float, var_noise: float, seatings: int) -> float:
+    """Welch-Satterthwaite degrees of freedom of a variance whose seating share was estimated from ``seatings``.
 
     ``var_total`` is the parameter's variance with the estimated seating term, ``var_noise`` without it (its
     share from the position noise, known: infinite degrees of freedom); the rest, the seating's share, has
-    the ``windows - 1`` of the scatter it came from: ``(windows - 1) (var_total / var_seating)^2``.
+    the ``seatings - 1`` of the scatter it came from: ``(seatings - 1) (var_total / var_seating)^2``.
 
     References
     ----------
@@ -315,7 +316,7 @@ def _effective_dof(var_total: float, var_noise: float, windows: int) -> float:
     if not (math.isfinite(var_total) and var_seating > 0):
         return math.inf
     return welch_satterthwaite(
-        math.sqrt(var_total), [math.sqrt(max(var_noise, 0.0)), math.sqrt(var_seating)], [math.inf, windows - 1]
+        math.sqrt(var_total), [math.sqrt(max(var_noise, 0.0)), math.sqrt(var_seating)], [math.inf, seatings - 1]
     )
 
 

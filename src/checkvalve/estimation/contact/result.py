@@ -72,6 +72,15 @@ class SeatingRecord(Record):
     sigma_um: float  # 0: no seating term in these windows
     estimated: bool  # from the scatter between the seatings (two or more); else the assumed seating_sigma
 
+    def describe(self) -> str:
+        """One line: the contact, its seatings, sigma [um] and where it came from (the fit's table and the page)."""
+        how = (
+            "from the scatter between the seatings"
+            if self.estimated
+            else "assumed" + (": one seating cannot show its scatter" if self.seatings < 2 else "")
+        )
+        return f"{self.contact} ({self.seatings} seating(s)): {self.sigma_um:.3g} um, {how}"
+
 
 @dataclass(frozen=True)
 class ExperimentRecord(Record):
@@ -240,12 +249,7 @@ class ContactFit(HtmlDisplay, Recorded):
                 out.append(f"  {'':10s}{p.note}")
         out.append(f"\n  rms residual {self.record.rms_residual_um:.2f} um, reduced chi-square {self.chi2_reduced:.3f}")
         for t in self.record.seating:
-            how = (
-                "from the scatter between the seatings"
-                if t.estimated
-                else "assumed" + (": one seating cannot show its scatter" if t.seatings < 2 else "")
-            )
-            out.append(f"  seating repeatability, {t.contact} ({t.seatings} seating(s)): {t.sigma_um:.3g} um, {how}")
+            out.append(f"  seating repeatability, {t.describe()}")
         for a, b, r in self.correlated_pairs:
             out.append(f"  strongly correlated: {a} and {b} ({r:+.3f})")
         return "\n".join(out)

@@ -228,7 +228,7 @@ def build_problem(
     theta = ca.MX.sym("theta", n_theta)
     j_delay = free.index("delay") if "delay" in free else None
     j_offset = free.index("offset") if "offset" in free else None
-    blocks, cons, misfit, model_pos, inits, seatings = [], [], 0, [], [], {}
+    blocks, cons, misfit, model_pos, inits, seatings, seating_index = [], [], 0, [], [], {}, {}
     for i, e in enumerate(experiments):
         h = round(float(np.median(np.diff(e.time))), 12)
         for win in e.windows:
@@ -253,6 +253,7 @@ def build_problem(
                 new_seating = key not in seatings
                 if new_seating:
                     seatings[key] = ca.MX.sym("seating")
+                    seating_index[key] = n_theta + sum(blk.numel() for blk in blocks)
                     blocks.append(seatings[key])
                     misfit = misfit + (seatings[key] * LINEAR_UNIT / sigma_s) ** 2
                 predicted = predicted + seatings[key] * LINEAR_UNIT * ca.DM(load_shape(e, win, pset, valve)).T
@@ -264,8 +265,6 @@ def build_problem(
     prior_terms = ((theta - ca.DM(theta_prior)) / ca.DM(prior_sigma)) ** 2
     f = misfit + ca.sum1(prior_terms)
     w = ca.vertcat(theta, *blocks)
-    offsets = np.cumsum([n_theta] + [b.numel() for b in blocks])
-    seating_index = {k: int(offsets[next(j for j, b in enumerate(blocks) if b is sym)]) for k, sym in seatings.items()}
     G = ca.vertcat(*cons)
     H = ca.hessian(f, w)[0]  # constant: the objective is quadratic in the unknowns (Gauss-Newton)
     opts = {
