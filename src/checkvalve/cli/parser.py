@@ -54,6 +54,13 @@ def build_parser() -> argparse.ArgumentParser:
             "setting (solver.reltol=1e-9)",
         )
 
+    def out_folder_option(p, default):
+        p.add_argument("--out", metavar="DIR", help=f"output folder (default {default})")
+
+    def result_options(p, json_output):
+        p.add_argument("--force", action="store_true", help="overwrite existing result files")
+        p.add_argument("--json", action="store_true", help=f"print {json_output} instead of the table")
+
     sim = sub.add_parser(
         "simulate", help="the pump at cyclic steady state: delivery, valve timing, backflow, force budget"
     )
@@ -78,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     cd = sub.add_parser("cd", help="fit the discharge-coefficient correlation (Eq. 27) to flow-bench runs")
     cd.add_argument("csv", metavar="FILE.csv", help="flow-bench data: opening, flow_rate, pressure_drop with units")
-    cd.add_argument("--out", metavar="DIR", help="output folder (default reports/cd/<file stem>/)")
+    out_folder_option(cd, "reports/cd/<file stem>/")
     parameter_options(cd)
     cd.add_argument(
         "--columns",
@@ -95,18 +102,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--drop-duplicates", action="store_true", help="fit a repeated row once (it is reported either way)"
     )
     cd.add_argument("--absolute-sigma", action="store_true", help="take the uncertainties as absolute (no rescaling)")
-    cd.add_argument("--force", action="store_true", help="overwrite existing result files")
-    cd.add_argument("--json", action="store_true", help="print cd_fit.json instead of the table")
+    result_options(cd, "cd_fit.json")
 
     def mc_options(p):
         p.add_argument("--trials", type=int, metavar="N", help="Monte Carlo trials (default: adaptive, JCGM 101 7.9)")
         p.add_argument("--seed", type=int, default=0, metavar="S", help="Monte Carlo seed (default 0)")
-        p.add_argument("--force", action="store_true", help="overwrite existing result files")
-        p.add_argument("--json", action="store_true", help="print the result JSON instead of the table")
+        result_options(p, "the result JSON")
 
     ri = sub.add_parser("refractive", help="refractive indices (Eq. 30) with Eq. 31, GUM and Monte Carlo uncertainties")
     ri.add_argument("toml", metavar="FILE.toml", help="the experiment: [sensor] and [materials.NAME] (paper Table 2)")
-    ri.add_argument("--out", metavar="DIR", help="output folder (default reports/refractive/<file stem>/)")
+    out_folder_option(ri, "reports/refractive/<file stem>/")
     mc_options(ri)
 
     lts = sub.add_parser("lts", help="LTS actual scale factors (Eqs. 32-41) with their uncertainties")
@@ -115,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--indices", metavar="refractive.json", help="take n_oil and n_pmma from a calibrate refractive result"
     )
     lts.add_argument("--convert", metavar="TRACES.h5", help="turn a trace file's LTS voltages into positions")
-    lts.add_argument("--out", metavar="DIR", help="output folder (default reports/lts/<file stem>/)")
+    out_folder_option(lts, "reports/lts/<file stem>/")
     mc_options(lts)
 
     ct = sub.add_parser("contact", help="seat and stop stiffness and damping from valve-position traces")
@@ -159,9 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     ct.add_argument(
         "--keep-outliers", action="store_true", help="keep isolated spikes of the pressures and positions in the fit"
     )
-    ct.add_argument("--out", metavar="DIR", help="output folder (default reports/contact/<valve>/)")
-    ct.add_argument("--force", action="store_true", help="overwrite existing result files")
-    ct.add_argument("--json", action="store_true", help="print contact_fit.json instead of the table")
+    out_folder_option(ct, "reports/contact/<valve>/")
+    result_options(ct, "contact_fit.json")
 
     imp = sub.add_parser(
         "import",
@@ -211,9 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="operating condition whose Reynolds range counts (repeatable; default all three)",
     )
     parameter_options(dcd)
-    dcd.add_argument("--out", metavar="DIR", help="output folder (default reports/design/cd/)")
-    dcd.add_argument("--force", action="store_true", help="overwrite existing result files")
-    dcd.add_argument("--json", action="store_true", help="print cd_design.json instead of the table")
+    out_folder_option(dcd, "reports/design/cd/")
+    result_options(dcd, "cd_design.json")
     dct = design.add_parser(
         "contact",
         help="rig conditions and revolutions that make the seat and stop parameters identifiable",
@@ -233,9 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="also plan conditions whose (Cd A)_vo is outside Table 1's plausible range (default: shown, not planned)",
     )
     parameter_options(dct)
-    dct.add_argument("--out", metavar="DIR", help="output folder (default reports/design/contact/<valve>/)")
-    dct.add_argument("--force", action="store_true", help="overwrite existing result files")
-    dct.add_argument("--json", action="store_true", help="print contact_design.json instead of the table")
+    out_folder_option(dct, "reports/design/contact/<valve>/")
+    result_options(dct, "contact_design.json")
 
     par = sub.add_parser("params", help="print the resolved parameter set (Table 1 plus overlays) as TOML")
     parameter_options(par)
