@@ -37,6 +37,20 @@ def _split_sets(sets: Sequence[str]) -> tuple[list[str], list[str], dict[str, st
     return params, condition, solver
 
 
+def _parameter_sets(args, command: str) -> list[str]:
+    """The ``--set`` assignments of a subcommand that takes parameter keys only (``calibrate <command>``)."""
+    param_sets, condition_sets, solver_sets = _split_sets(args.set)
+    if condition_sets or solver_sets:
+        raise ParameterError(f"calibrate {command} takes parameter keys only (no condition.* or solver.*)")
+    return param_sets
+
+
+def _print_result(args, result, files) -> None:
+    """``result`` as JSON (``--json``) or as its table on stdout, and the files written on stderr."""
+    print(result.to_json() if args.json else result.summary())
+    print(f"wrote {', '.join(str(f) for f in files)}", file=sys.stderr)
+
+
 def _cmd_simulate(args) -> int:
     from checkvalve.io.traces import write_traces
     from checkvalve.parameters import condition_names, load_condition, load_parameters
@@ -103,9 +117,7 @@ def _cmd_simulate(args) -> int:
 def _cmd_cd(args) -> int:
     from checkvalve.workflow.stages import calibrate_cd
 
-    param_sets, condition_sets, solver_sets = _split_sets(args.set)
-    if condition_sets or solver_sets:
-        raise ParameterError("calibrate cd takes parameter keys only (no condition.* or solver.*)")
+    param_sets = _parameter_sets(args, "cd")
     if args.starts < 1:
         raise ParameterError(f"--starts must be at least 1, not {args.starts}")
     run = calibrate_cd(
@@ -124,8 +136,7 @@ def _cmd_cd(args) -> int:
     )
     for problem in run.result.data.dropped:
         _warn(f"{args.csv}: dropped {problem}")
-    print(run.result.to_json() if args.json else run.result.summary())
-    print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
+    _print_result(args, run.result, run.files)
     if not run.result.fit.success:
         print(f"calibrate: error: the Cd fit failed ({run.result.fit.message})", file=sys.stderr)
         return 1
@@ -141,7 +152,9 @@ def _cmd_refractive(args) -> int:
     from checkvalve.workflow.optics_stages import calibrate_refractive
 
     _check_trials(args)
-    return _print_optics(args, calibrate_refractive(args.toml, args.out, args.trials, args.seed, args.force))
+    run = calibrate_refractive(args.toml, args.out, args.trials, args.seed, args.force)
+    _print_result(args, run.payload, run.files)
+    return 0
 
 
 def _cmd_lts(args) -> int:
@@ -149,12 +162,7 @@ def _cmd_lts(args) -> int:
 
     _check_trials(args)
     run = calibrate_lts_geometry(args.toml, args.out, args.indices, args.trials, args.seed, args.convert, args.force)
-    return _print_optics(args, run)
-
-
-def _print_optics(args, run) -> int:
-    print(run.payload.to_json() if args.json else run.payload.summary())
-    print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
+    _print_result(args, run.payload, run.files)
     return 0
 
 
@@ -175,9 +183,7 @@ def _cmd_contact(args) -> int:
     from checkvalve.estimation.contact import ContactSettings
     from checkvalve.workflow.stages import calibrate_contact
 
-    param_sets, condition_sets, solver_sets = _split_sets(args.set)
-    if condition_sets or solver_sets:
-        raise ParameterError("calibrate contact takes parameter keys only (no condition.* or solver.*)")
+    param_sets = _parameter_sets(args, "contact")
     if args.scale_factor is not None and not args.scale_factor > 0:
         raise ParameterError(f"--scale-factor must be positive, not {args.scale_factor}")
     if not (args.seating_sigma >= 0 and math.isfinite(args.seating_sigma)):
@@ -206,8 +212,7 @@ def _cmd_contact(args) -> int:
         force=args.force,
         progress=lambda m: print(f"  {m}", file=sys.stderr),
     )
-    print(run.result.to_json() if args.json else run.result.summary())
-    print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
+    _print_result(args, run.result, run.files)
     return 0
 
 
@@ -223,9 +228,7 @@ def _cmd_import(args) -> int:
 def _cmd_design(args) -> int:
     from checkvalve.workflow.design_stages import plan_cd, plan_contact
 
-    param_sets, condition_sets, solver_sets = _split_sets(args.set)
-    if condition_sets or solver_sets:
-        raise ParameterError(f"calibrate design {args.design} takes parameter keys only (no condition.* or solver.*)")
+    param_sets = _parameter_sets(args, f"design {args.design}")
     if args.design == "cd":
         run = plan_cd(
             args.bench,
@@ -257,17 +260,14 @@ def _cmd_design(args) -> int:
             force=args.force,
             progress=lambda m: print(f"  {m}", file=sys.stderr),
         )
-    print(run.result.to_json() if args.json else run.result.summary())
-    print(f"wrote {', '.join(str(f) for f in run.files)}", file=sys.stderr)
+    _print_result(args, run.result, run.files)
     return 0
 
 
 def _cmd_params(args) -> int:
     from checkvalve.parameters import load_parameters, to_toml
 
-    param_sets, condition_sets, solver_sets = _split_sets(args.set)
-    if condition_sets or solver_sets:
-        raise ParameterError("calibrate params takes parameter keys only (no condition.* or solver.*)")
+    param_sets = _parameter_sets(args, "params")
     print(to_toml(load_parameters(overlays=args.params, sets=param_sets)), end="")
     return 0
 
