@@ -176,6 +176,12 @@ def _install(stage: StageResult, ctx: RunContext) -> None:
 # ----------------------------------------------------------------------------------------------
 
 
+def _result_from(r: Recipe, key: str, kind: str, inputs: Mapping[str, StageResult]) -> Path | None:
+    """The main result file of the ``kind`` recipe that entry ``key`` (``inputs.*_from``) names; None without it."""
+    src = r.get(key)
+    return inputs[src].out_dir / RESULT_FILE[kind] if src else None
+
+
 def _run_import(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
     from checkvalve.workflow.stages import import_rig
 
@@ -192,8 +198,7 @@ def _run_refractive(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx
 def _run_lts(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
     from checkvalve.workflow.optics_stages import calibrate_lts_geometry
 
-    src = r.get("inputs.indices_from")
-    indices = inputs[src].out_dir / RESULT_FILE["refractive"] if src else None
+    indices = _result_from(r, "inputs.indices_from", "refractive", inputs)
     run = calibrate_lts_geometry(
         r.file("inputs.data"), out, indices, r.get("options.trials"), r.get("options.seed", 0), force=True
     )
@@ -224,7 +229,6 @@ def _run_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: R
     from checkvalve.estimation.contact import ContactSettings
     from checkvalve.workflow.stages import calibrate_contact
 
-    src = r.get("inputs.lts_from")
     settings = ContactSettings(
         phases=r.get("options.phases", "firm"),
         phase_average=r.get("options.phase_average", False),
@@ -242,7 +246,7 @@ def _run_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: R
         free=r.get("fit.free"),
         overlays=r.files.get("inputs.params", ()),
         out_dir=out,
-        lts=inputs[src].out_dir / RESULT_FILE["lts"] if src else None,
+        lts=_result_from(r, "inputs.lts_from", "lts", inputs),
         settings=settings,
         profiles=r.get("options.profiles", True),
         force=True,
@@ -271,11 +275,10 @@ def _run_pump(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunC
 def _run_design_cd(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
     from checkvalve.workflow.design_stages import plan_cd
 
-    src = r.get("inputs.fit_from")
     run = plan_cd(
         r.file("inputs.data"),
         out,
-        fit=inputs[src].out_dir / RESULT_FILE["cd"] if src else None,
+        fit=_result_from(r, "inputs.fit_from", "cd", inputs),
         overlays=r.files.get("inputs.params", ()),
         points=r.get("design.points"),
         criterion=r.get("design.criterion", "I"),
@@ -290,11 +293,10 @@ def _run_design_cd(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx:
 def _run_design_contact(r: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
     from checkvalve.workflow.design_stages import plan_contact
 
-    src = r.get("inputs.fit_from")
     run = plan_contact(
         r.get("design.valve"),
         out,
-        fit=inputs[src].out_dir / RESULT_FILE["contact"] if src else None,
+        fit=_result_from(r, "inputs.fit_from", "contact", inputs),
         candidates=r.file("inputs.candidates") if r.get("inputs.candidates") else None,
         revolutions=r.get("design.revolutions", 10),
         free=r.get("design.free"),
