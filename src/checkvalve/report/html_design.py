@@ -93,12 +93,9 @@ def design_section(results: dict, stages: Mapping, root: Path) -> str:
 
     Parameters
     ----------
-    results : dict
-        The content of ``results.json``, for the figures' paths.
-    stages : Mapping of str to StageResult
-        The stages by name; only the ``design_cd`` and ``design_contact`` ones are shown.
-    root : Path
-        The folder the figure paths are under.
+    results, stages, root
+        As in :func:`~checkvalve.report.html_pump.predictions_section`; only the ``design_cd`` and
+        ``design_contact`` stages are shown.
 
     Returns
     -------

@@ -180,10 +180,8 @@ class UncertainInput:
 
         Parameters
         ----------
-        rng : numpy.random.Generator
-            The random generator.
-        n : int
-            Number of draws.
+        rng, n
+            The random generator and the number of draws, as in :func:`~checkvalve.uncertainty.distributions.sample`.
 
         Returns
         -------
