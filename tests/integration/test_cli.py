@@ -5,16 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from checkvalve.cli import main
 from checkvalve.io import read_traces
 
 from ..conftest import REPO
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
+from ._cli import run
 
 
 def test_simulate_json_has_the_documented_keys(capsys):

@@ -5,18 +5,12 @@ import json
 import pytest
 
 import checkvalve.estimation.cd as cd_module
-from checkvalve.cli import main
 from checkvalve.estimation.least_squares import fit_curve
 
 from ..conftest import REPO
+from ._cli import run
 
 SHIPPED = REPO / "datasets" / "cd_runs.csv"
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_calibrate_cd_writes_the_results(capsys, tmp_path):

@@ -6,17 +6,11 @@ import re
 import numpy as np
 import pytest
 
-from checkvalve.cli import main
 from checkvalve.estimation.contact.transcription import Problem
 from checkvalve.io import Traces, read_traces, write_traces
 
 from ..unit.estimation.test_contact import synthetic
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+from ._cli import run
 
 
 @pytest.fixture(scope="module")

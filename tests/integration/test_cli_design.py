@@ -10,15 +10,10 @@ from checkvalve.cli import main
 from checkvalve.design.cd import simulate_bench
 
 from ..conftest import REPO
+from ._cli import run
 
 SHIPPED = REPO / "datasets" / "cd_runs.csv"
 LPM = 60_000.0
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope="module")

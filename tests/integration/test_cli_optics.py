@@ -5,20 +5,14 @@ import json
 import numpy as np
 import pytest
 
-from checkvalve.cli import main
 from checkvalve.estimation.optics import load_lts_geometry, lts_voltages
 from checkvalve.io import Traces, read_traces, write_traces
 
 from ..conftest import REPO
+from ._cli import run
 
 REFRACTIVE = REPO / "datasets" / "refractive_index.toml"
 GEOMETRY = REPO / "datasets" / "lts_geometry.toml"
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_refractive_then_lts_with_the_measured_indices(capsys, tmp_path):
