@@ -173,7 +173,7 @@ def check_result_folder(folder: str | Path, command: str, force: bool = False, s
     """
     folder = check_output_folder(folder)
     earlier = owned_files(folder, command, stage)
-    present = [n for n in earlier if (folder / n).exists()]
+    present = sorted(n for n in earlier if (folder / n).exists())
     if present and not force:
         raise OutputExistsError(f"{folder}: the result files already exist ({', '.join(present)}); use --force")
     return earlier
