@@ -87,3 +87,41 @@ def pytest_sessionfinish(session, exitstatus):
             f"the test run changed shipped files (restore them with git checkout): {', '.join(changed)}", red=True
         )
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+#: the copied recipes read the shipped datasets from the checkout, outside their project
+_OUTSIDE = "[inputs]\nallow_outside = true"
+
+
+def reduced_recipes(folder: Path) -> Path:
+    """The shipped recipes copied into ``folder``, reduced: one trace file per contact fit, no profiles, 6 Monte
+    Carlo samples, one condition, one rig condition for the design stages."""
+    folder.mkdir(parents=True)
+    for p in (REPO / "calibration").glob("*.toml"):
+        text = p.read_text().replace('"../datasets/', f'"{REPO}/datasets/').replace("[inputs]", _OUTSIDE)
+        text = text.replace(
+            f'traces = ["{REPO}/datasets/lts_baseline.h5", "{REPO}/datasets/lts_high_pressure.h5", '
+            f'"{REPO}/datasets/lts_high_speed.h5"]',
+            f'traces = ["{REPO}/datasets/lts_baseline.h5"]',
+        )
+        text = text.replace("profiles = true", "profiles = false")
+        text = text.replace('conditions = ["baseline", "high_pressure", "high_speed"]', 'conditions = ["baseline"]')
+        text = text.replace("samples = 100", "samples = 6")
+        grid = folder.parent / "grid.toml"  # one rig condition for the design stages
+        text = text.replace('# candidates = "../datasets/conditions_grid.toml"', f'candidates = "{grid}"')
+        (folder / p.name).write_text(text)
+    (folder.parent / "grid.toml").write_text('speed = ["900 rpm"]\nload_pressure_mean = ["4.655 MPa"]\n')
+    return folder
+
+
+@pytest.fixture(scope="session")
+def reduced_report(tmp_path_factory):
+    """``calibrate report`` of the reduced recipes, run once per session (the report tests and the schema tests
+    read it): (exit code, recipes folder, output folder)."""
+    from checkvalve.cli import main
+
+    root = tmp_path_factory.mktemp("report")
+    recipes = reduced_recipes(root / "calibration")
+    out = root / "reports"
+    code = main(["report", "--recipes", str(recipes), "--out", str(out), "--workers", "2"])
+    return code, recipes, out

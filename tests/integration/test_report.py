@@ -7,50 +7,17 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from pathlib import Path
 
 import pytest
 
 from checkvalve.cli import main
-from tests.conftest import REPO, SHIPPED_RECIPES
+from tests.conftest import SHIPPED_RECIPES, reduced_recipes
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-#: the copied recipes read the shipped datasets from the checkout, outside their project
-_OUTSIDE = "[inputs]\nallow_outside = true"
-
-
-def reduced_recipes(folder: Path) -> Path:
-    folder.mkdir(parents=True)
-    for p in (REPO / "calibration").glob("*.toml"):
-        text = p.read_text().replace('"../datasets/', f'"{REPO}/datasets/').replace("[inputs]", _OUTSIDE)
-        text = text.replace(
-            f'traces = ["{REPO}/datasets/lts_baseline.h5", "{REPO}/datasets/lts_high_pressure.h5", '
-            f'"{REPO}/datasets/lts_high_speed.h5"]',
-            f'traces = ["{REPO}/datasets/lts_baseline.h5"]',
-        )
-        text = text.replace("profiles = true", "profiles = false")
-        text = text.replace('conditions = ["baseline", "high_pressure", "high_speed"]', 'conditions = ["baseline"]')
-        text = text.replace("samples = 100", "samples = 6")
-        grid = folder.parent / "grid.toml"  # one rig condition for the design stages
-        text = text.replace('# candidates = "../datasets/conditions_grid.toml"', f'candidates = "{grid}"')
-        (folder / p.name).write_text(text)
-    (folder.parent / "grid.toml").write_text('speed = ["900 rpm"]\nload_pressure_mean = ["4.655 MPa"]\n')
-    return folder
-
-
-@pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    root = tmp_path_factory.mktemp("report")
-    recipes = reduced_recipes(root / "calibration")
-    out = root / "reports"
-    code = main(["report", "--recipes", str(recipes), "--out", str(out), "--workers", "2"])
-    return code, recipes, out
-
-
-def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
-    code, _, out = report
+def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(reduced_report):
+    code, _, out = reduced_report
     assert code == 0
     results = json.loads((out / "results.json").read_text())
     assert results["status"] == "ok"
@@ -113,8 +80,8 @@ def test_the_report_runs_every_recipe_and_writes_the_page_and_the_json(report):
     assert page.count("data:image/png;base64,") == len([f for fs in results["figures"].values() for f in fs])
 
 
-def test_the_force_budget_shows_the_papers_and_the_models_estimates_and_figure16(report):
-    _, _, out = report
+def test_the_force_budget_shows_the_papers_and_the_models_estimates_and_figure16(reduced_report):
+    _, _, out = reduced_report
     results = json.loads((out / "results.json").read_text())
     fb = results["force_budget"]
     row = fb["conditions"]["baseline"]["delivery"]
@@ -137,12 +104,12 @@ def test_the_force_budget_shows_the_papers_and_the_models_estimates_and_figure16
         assert text in section
 
 
-def test_each_calibrated_group_shows_what_its_coverage_study_measured(report):
+def test_each_calibrated_group_shows_what_its_coverage_study_measured(reduced_report):
     from html import escape
 
     from checkvalve.report.coverage import load_coverage
 
-    _, _, out = report
+    _, _, out = reduced_report
     results = json.loads((out / "results.json").read_text())
     shipped = load_coverage()  # the package's summary, written by benchmarks/bench_coverage.py --write
     assert results["coverage"] == shipped.to_dict()
@@ -163,8 +130,8 @@ def test_each_calibrated_group_shows_what_its_coverage_study_measured(report):
             assert any(q.name in sections["contact"] for q in contact.quantities if q.labels["valve"] == valve)
 
 
-def test_a_second_run_comes_from_the_cache(report, capsys):
-    _, recipes, out = report
+def test_a_second_run_comes_from_the_cache(reduced_report, capsys):
+    _, recipes, out = reduced_report
     before = (out / "cd" / "cd_fit.json").stat().st_mtime_ns
     assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())
@@ -178,19 +145,22 @@ def test_a_second_run_comes_from_the_cache(report, capsys):
     assert cached == {name: name not in ("cd", "design_cd", "pump") for name in SHIPPED_RECIPES}
 
 
-def test_run_takes_one_recipe_and_its_inputs(report, tmp_path, capsys):
-    _, recipes, _ = report
+def test_run_takes_one_recipe_and_its_inputs(reduced_report, tmp_path, capsys):
+    _, recipes, _ = reduced_report
     out = tmp_path / "r"
     assert main(["run", str(recipes / "lts.toml"), "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["lts", "refractive"]
     assert (out / "lts" / "lts.json").is_file()
 
 
-def test_a_failed_calibration_is_shown_as_failed_and_never_as_a_result(tmp_path, capsys):
-    recipes = reduced_recipes(tmp_path / "calibration")
+def test_a_failed_calibration_is_shown_as_failed_and_never_as_a_result(reduced_report, tmp_path, capsys):
+    # a copy of the session's report, its delivery fit then made to fail: the rest comes from the cache
+    _, done, before = reduced_report
+    recipes, out = tmp_path / "calibration", tmp_path / "reports"
+    shutil.copytree(done, recipes)
+    shutil.copytree(before, out)
     path = recipes / "contact_delivery.toml"
     path.write_text(path.read_text().replace('phases = "firm"', 'phases = "firm"\nmax_iter = 1'))
-    out = tmp_path / "reports"
     assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert "not every recipe succeeded: contact_delivery, design_contact_delivery, pump" in err
@@ -223,10 +193,10 @@ def test_bad_recipes_and_options_are_one_line_errors_with_exit_2(tmp_path, capsy
 
 
 @pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here (CI installs it)")
-def test_the_page_renders_in_a_real_browser(report):
+def test_the_page_renders_in_a_real_browser(reduced_report):
     from playwright.sync_api import sync_playwright
 
-    _, _, out = report
+    _, _, out = reduced_report
     assert CHROMIUM, "chromium is not installed (.ci/run installs Debian's chromium package)"
     errors = []
     with sync_playwright() as pw:

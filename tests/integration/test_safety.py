@@ -19,8 +19,7 @@ import pytest
 import checkvalve.estimation.cd as cd_module
 from checkvalve.cli import main
 from checkvalve.estimation.least_squares import fit_curve
-from tests.conftest import REPO
-from tests.integration.test_report import reduced_recipes
+from tests.conftest import REPO, reduced_recipes
 
 CD_RUNS = REPO / "datasets" / "cd_runs.csv"
 REFRACTIVE = REPO / "datasets" / "refractive_index.toml"

@@ -10,22 +10,19 @@ import jsonschema
 import numpy as np
 import pytest
 
-from checkvalve.cli import main
 from checkvalve.report.coverage import SHIPPED_COVERAGE
 from checkvalve.schemas import load_schema
 from checkvalve.schemas.__main__ import SCHEMAS
 from checkvalve.workflow.runner import RESULT_FILE
-from tests.integration.test_report import reduced_recipes
 
 KIND_OF = {RESULT_FILE[k].removesuffix(".json"): k for k in RESULT_FILE}
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    """The shipped recipes, reduced (one trace file per contact fit, no profiles, 6 samples, one condition)."""
-    root = tmp_path_factory.mktemp("schemas")
-    out = root / "reports"
-    assert main(["report", "--recipes", str(reduced_recipes(root / "calibration")), "--out", str(out)]) == 0
+def report(reduced_report):
+    """The shipped recipes, reduced (tests/conftest.py), as the report tests run them: its output folder."""
+    code, _, out = reduced_report
+    assert code == 0
     return out
 
 
