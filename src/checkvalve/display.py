@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 from checkvalve.errors import ParameterError
 
-__all__ = ["DisplayTable", "HtmlDisplay", "format_value", "figure_method"]
+__all__ = ["DisplayTable", "HtmlDisplay", "format_value", "figure_method", "digits_for"]
 
 
 def format_value(value) -> str:
@@ -52,6 +52,35 @@ def format_value(value) -> str:
     if isinstance(value, float):
         return f"{value:.6g}" if math.isfinite(value) else str(value)
     return str(value)
+
+
+def digits_for(value, spread, least: int = 4) -> int:
+    """Significant digits that show ``value`` to the second digit of ``spread`` (an uncertainty or an
+    interval's width), and at least ``least``: an interval of +-194 about 1.5e6 shown at 4 digits would read
+    [1.5e+06, 1.5e+06].
+
+    Parameters
+    ----------
+    value : float or None
+        The number shown.
+    spread : float or None
+        The uncertainty, or an interval's half width, in the unit of ``value``.
+    least : int, optional
+        The fewest digits.
+
+    Returns
+    -------
+    int
+        Between ``least`` and 12; ``least`` where either number is missing, zero or not finite.
+
+    Examples
+    --------
+    >>> digits_for(1.4999e6, 194), digits_for(998.0, 2.3), digits_for(1.0, 0.5), digits_for(5.0, None)
+    (6, 4, 4, 4)
+    """
+    if not all(isinstance(x, (int, float)) and math.isfinite(x) and x != 0 for x in (value, spread)):
+        return least
+    return int(min(12, max(least, math.floor(math.log10(abs(value))) - math.floor(math.log10(abs(spread))) + 2)))
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,7 @@
 """The contact fit on the shipped synthetic LTS traces (Table 1 values behind them, 3 um / 3 kPa noise)."""
 
+import re
+
 import pytest
 
 from checkvalve.workflow.stages import calibrate_contact
@@ -25,6 +27,12 @@ def test_delivery_seat_recovered_within_10_percent_and_its_intervals(tmp_path):
     assert k_stop.identifiability in ("not_identifiable", "lower_bound_only")
     assert (k_stop.bound or 0.0) < 1e9
     assert fit.chi2_reduced == pytest.approx(1.0, abs=0.15)
+    # the table shows the narrow seat interval (+-0.03 %) with the digits that tell its ends apart
+    lo, hi = re.search(r"^  k_seat +\S+ +\S+ +\[([^,\]\n]+), ([^\]\n]+)\]", fit.summary(), re.MULTILINE).groups()
+    k = fit.estimate("k_seat")
+    assert float(lo) < k.value < float(hi)
+    assert float(lo) == pytest.approx(k.ci95_profile[0], abs=0.2 * k.stderr)
+    assert float(hi) == pytest.approx(k.ci95_profile[1], abs=0.2 * k.stderr)
 
 
 @pytest.mark.slow

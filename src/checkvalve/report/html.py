@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+from checkvalve.display import digits_for
 from checkvalve.report.html_coverage import coverage_note, coverage_of, no_coverage_note
 from checkvalve.report.html_design import design_section
 from checkvalve.report.html_pump import budgets_section, force_budget_section, predictions_section
@@ -154,14 +155,15 @@ def _contact(results: dict, stages: Mapping, root: Path) -> str:
         for n in d.parameter_order:
             p = d.estimate(n)
             lo, hi = p.ci95_profile
+            digits = digits_for(p.value, p.stderr, 5)  # enough to tell the interval's ends apart
             rows.append(
                 [
                     esc(n),
-                    num(p.value, 5),
+                    num(p.value, digits),
                     num(p.stderr, 3),
                     "∞" if p.dof is None else num(p.dof, 3),
                     num(with_scale.get(n), 3),
-                    f"[{num(lo, 4)}, {num(hi, 4)}]",
+                    f"[{num(lo, digits)}, {num(hi, digits)}]",
                     f"<b>{esc(p.identifiability)}</b>" + (f" (bound {num(p.bound, 4)})" if p.bound else ""),
                     esc(p.unit),
                     esc(p.note),

@@ -8,7 +8,7 @@ from operator import attrgetter
 
 import numpy as np
 
-from checkvalve.display import DisplayTable, HtmlDisplay, figure_method
+from checkvalve.display import DisplayTable, HtmlDisplay, digits_for, figure_method
 from checkvalve.estimation.contact.experiment import Experiment
 from checkvalve.estimation.contact.settings import FREE_PARAMETERS, LINEAR_UNIT, ContactSettings, value_of
 from checkvalve.estimation.profile import crossing
@@ -239,9 +239,10 @@ class ContactFit(HtmlDisplay, Recorded):
         out.append(f"\n  {'parameter':10s}{'value':>13s}{'std. error':>12s}{'95% profile interval':>31s}  verdict")
         for p in self.parameters:
             lo, hi = p.ci95_profile
-            ci = f"[{'-' if lo is None else f'{lo:.4g}'}, {'-' if hi is None else f'{hi:.4g}'}]"
+            n = digits_for(p.value, p.stderr, 5)  # enough digits to tell the interval's ends apart
+            ci = f"[{'-' if lo is None else f'{lo:.{n}g}'}, {'-' if hi is None else f'{hi:.{n}g}'}]"
             out.append(
-                f"  {p.name:10s}{p.value:13.5g}{p.stderr:12.3g}{ci:>31s}  {p.identifiability}"
+                f"  {p.name:10s}{p.value:13.{n}g}{p.stderr:12.3g}{ci:>31s}  {p.identifiability}"
                 + (f" (bound {p.bound:.4g})" if p.bound is not None else "")
                 + f"  [{p.unit}]"
             )

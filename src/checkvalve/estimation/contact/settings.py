@@ -91,6 +91,13 @@ class ContactSettings:
         the parameter set.
     max_iter : int, optional
         IPOPT's iteration limit.
+    warm_max_iter : int, optional
+        IPOPT's iteration limit from a warm start (a profile point from its neighbour's solution and
+        multipliers); a point not solved by then is solved again from a cold start (a forward simulation),
+        which, where the neighbour's solution lies in another basin, takes a tenth of the iterations.
+    warm_mu_init : float, optional
+        IPOPT's initial barrier parameter from a warm start (a start near its solution needs no large one;
+        1e-2, IPOPT's cold-start choice here, can lead a warm start away from it).
     tol : float, optional
         IPOPT's convergence tolerance.
     revolutions : tuple of int or None, optional
@@ -132,6 +139,8 @@ class ContactSettings:
     pressure_sigma: float | None = None  # Pa, of the pressure difference; default estimated
     prior_decades: float = 3.0
     max_iter: int = 500
+    warm_max_iter: int = 50  # warm starts take 3-35 iterations where they converge (the shipped fits)
+    warm_mu_init: float = 1e-6
     tol: float = 1e-8
     revolutions: tuple[int, ...] | None = None  # 0-based complete revolutions; default all
     phase_average: bool = False

@@ -5,6 +5,7 @@ The transcription is described in the package docstring of :mod:`checkvalve.esti
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
@@ -64,6 +65,10 @@ class Problem:
         Number of equality constraints.
     seating_index : dict
         :func:`seating_key` of each seating with a seating term -> the index of its error [um] in ``w``.
+    warm_solver : callable or None
+        ``warm_solver() -> casadi.Function``: IPOPT for warm starts (:meth:`solve` with multipliers), the
+        barrier parameter and the iteration limit of ``ContactSettings.warm_mu_init`` and ``warm_max_iter``,
+        built at its first call; None: ``solver``.
     """
 
     solver: ca.Function
@@ -79,6 +84,7 @@ class Problem:
     residual_fn: ca.Function  # w -> model positions at the fitted samples
     n_g: int
     seating_index: dict = field(default_factory=dict)  # seating_key -> index of its seating error in w
+    warm_solver: Callable[[], ca.Function] | None = None  # () -> IPOPT for warm starts; None: solver
 
     def solve(self, w0, lbx=None, ubx=None, lam_x0=None, lam_g0=None):
         """IPOPT from ``w0`` (bounds default to the problem's; multipliers warm-start it): (sol, w, status, iters).
@@ -91,7 +97,8 @@ class Problem:
             Bounds of the unknowns (default the problem's); equal entries fix an unknown (a profile).
         lam_x0, lam_g0 : numpy.ndarray, optional
             Multipliers of the bounds and the constraints from an earlier solution, to warm-start IPOPT
-            (used only when ``lam_x0`` is given).
+            (used only when ``lam_x0`` is given, and then by ``warm_solver``: a start that does not converge
+            within ``ContactSettings.warm_max_iter`` iterations returns ``Maximum_Iterations_Exceeded``).
 
         Returns
         -------
@@ -116,10 +123,12 @@ class Problem:
             "lbx": self.lbx if lbx is None else lbx,
             "ubx": self.ubx if ubx is None else ubx,
         }
+        solver = self.solver
         if lam_x0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
-        sol = self.solver(**args)
-        st = self.solver.stats()
+            solver = self.warm_solver() if self.warm_solver else self.solver
+        sol = solver(**args)
+        st = solver.stats()
         return sol, np.asarray(sol["x"]).ravel(), st["return_status"], int(st["iter_count"])
 
 
@@ -279,6 +288,17 @@ def build_problem(
         "ipopt.mu_init": 1e-2,
     }
     solver = ca.nlpsol("contact", "ipopt", {"x": w, "f": f, "g": G}, opts)
+    # a warm start is near its solution or in another basin: a barrier parameter started small saves the
+    # iterations that bring 1e-2 down, and a low iteration limit hands a lost start back to a cold one
+    # (built at its first use: a fit without profiles never warm-starts)
+    warm = functools.cache(
+        lambda: ca.nlpsol(
+            "contact_warm",
+            "ipopt",
+            {"x": w, "f": f, "g": G},
+            dict(opts, **{"ipopt.max_iter": settings.warm_max_iter, "ipopt.mu_init": settings.warm_mu_init}),
+        )
+    )
     lo = np.array([theta_of(n, settings.bounds_of(n)[0]) for n in free])
     hi = np.array([theta_of(n, settings.bounds_of(n)[1]) for n in free])
     n_w = w.size1()
@@ -300,6 +320,7 @@ def build_problem(
         residual_fn=ca.Function("model_positions", [w], [ca.vertcat(*model_pos)]),
         n_g=G.size1(),
         seating_index=seating_index,
+        warm_solver=warm,
     )
 
 
