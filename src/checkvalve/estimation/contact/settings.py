@@ -98,6 +98,10 @@ class ContactSettings:
     warm_mu_init : float, optional
         IPOPT's initial barrier parameter from a warm start (a start near its solution needs no large one;
         1e-2, IPOPT's cold-start choice here, can lead a warm start away from it).
+    ipopt_options : tuple of (str, object), optional
+        Further IPOPT options for every solve, ``(name, value)`` without CasADi's ``ipopt.`` prefix (e.g.
+        ``("linear_solver", "ma57")`` where HSL is installed); default MUMPS's QAMD fill-reducing ordering,
+        which factors these block-banded KKT systems in about half the time of its automatic choice.
     tol : float, optional
         IPOPT's convergence tolerance.
     revolutions : tuple of int or None, optional
@@ -141,6 +145,7 @@ class ContactSettings:
     max_iter: int = 500
     warm_max_iter: int = 50  # warm starts take 3-35 iterations where they converge (the shipped fits)
     warm_mu_init: float = 1e-6
+    ipopt_options: tuple[tuple[str, str | int | float], ...] = (("mumps_pivot_order", 6),)
     tol: float = 1e-8
     revolutions: tuple[int, ...] | None = None  # 0-based complete revolutions; default all
     phase_average: bool = False

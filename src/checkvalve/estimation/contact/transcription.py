@@ -286,7 +286,7 @@ def build_problem(
         "ipopt.warm_start_bound_push": 1e-9,
         "ipopt.warm_start_mult_bound_push": 1e-9,
         "ipopt.mu_init": 1e-2,
-    }
+    } | {f"ipopt.{name}": value for name, value in settings.ipopt_options}
     solver = ca.nlpsol("contact", "ipopt", {"x": w, "f": f, "g": G}, opts)
     # a warm start is near its solution or in another basin: a barrier parameter started small saves the
     # iterations that bring 1e-2 down, and a low iteration limit hands a lost start back to a cold one
