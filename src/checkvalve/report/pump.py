@@ -1,6 +1,6 @@
 """Figures of the calibrated pump: pressures and valve flows over a revolution, prediction histograms,
 uncertainty budgets. They read simulation results and the propagation
-(:class:`checkvalve.workflow.prediction.Propagation`), never solve anything.
+(:class:`checkvalve.workflow.prediction_records.Propagation`), never solve anything.
 
 A function that returns a :class:`matplotlib.figure.Figure` draws a new one, not managed by pyplot
 (nothing to close)."""
@@ -83,7 +83,7 @@ def plot_prediction_histograms(predictions, path: str | Path) -> Path:
     Parameters
     ----------
     predictions : Propagation
-        The propagation (:class:`checkvalve.workflow.prediction.Propagation`): one column per condition,
+        The propagation (:class:`checkvalve.workflow.prediction_records.Propagation`): one column per condition,
         one row per prediction, each in its own unit.
     path : str or Path
         The PNG file to write (100 dpi).

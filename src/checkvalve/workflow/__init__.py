@@ -7,7 +7,8 @@ prediction, executors.
   content hash.
 - :mod:`.runner`: recipes run in dependency order, each result cached under its content hash.
 - :mod:`.calibrated`: the calibrated parameter set and its uncertainty groups from the stages' results.
-- :mod:`.prediction`: the calibrated uncertainty carried into the pump's predictions (Monte Carlo, GUM).
+- :mod:`.prediction`: the calibrated uncertainty carried into the pump's predictions (Monte Carlo, GUM);
+  :mod:`.prediction_records`: the records of its result.
 - :mod:`.force_estimates`: the paper's Section 5 flow-force estimate from the traces beside the model's, and
   the stiction runs of its Figure 16.
 - :mod:`.executors`: local processes or a Dask cluster, behind one ``concurrent.futures`` interface.

@@ -18,7 +18,7 @@ from checkvalve.estimation.optics_result import LtsRecord, RefractiveRecord
 from checkvalve.io.rig.summary import ImportSummary
 from checkvalve.schemas import Record, entry
 from checkvalve.workflow.calibrated import HeldParameter
-from checkvalve.workflow.prediction import Propagation
+from checkvalve.workflow.prediction_records import Propagation
 
 __all__ = [
     "FileRef",
