@@ -43,7 +43,7 @@ def stiction_figure(study):
 
     Parameters
     ----------
-    study : checkvalve.workflow.force_estimates.StictionStudy
+    study : checkvalve.workflow.figure16.StictionStudy
         The curves (crank angle [deg], lift [m] by label, the stiction-free one first; the measured samples
         in the window, or None) and the record (condition, window, whether the trace is synthetic).
 

@@ -10,7 +10,7 @@ prediction, executors.
 - :mod:`.prediction`: the calibrated uncertainty carried into the pump's predictions (Monte Carlo, GUM);
   :mod:`.prediction_records`: the records of its result.
 - :mod:`.force_estimates`: the paper's Section 5 flow-force estimate from the traces beside the model's, and
-  the stiction runs of its Figure 16.
+  the stiction runs of its Figure 16 (:mod:`.figure16`).
 - :mod:`.executors`: local processes or a Dask cluster, behind one ``concurrent.futures`` interface.
 """
 

@@ -416,7 +416,8 @@ def predict_pump(
     from checkvalve.report.pump import plot_budgets, plot_prediction_histograms, revolution_figure
     from checkvalve.workflow.calibrated import calibrated_model
     from checkvalve.workflow.executors import open_executor
-    from checkvalve.workflow.force_estimates import FIGURE16_CONDITION, estimate_forces, start_stiction_runs
+    from checkvalve.workflow.figure16 import FIGURE16_CONDITION, start_stiction_runs
+    from checkvalve.workflow.force_estimates import estimate_forces
     from checkvalve.workflow.prediction import nominal_states, propagate_to_predictions
 
     out = Path(out_dir)

@@ -12,7 +12,8 @@ from checkvalve.estimation.contact import ContactSettings, prepare_experiments
 from checkvalve.io.traces import read_traces
 from checkvalve.physics.kinematics import circle_area
 from checkvalve.report.figures import stiction_figure
-from checkvalve.workflow.force_estimates import model_flow_forces, stiction_study, trace_flow_forces
+from checkvalve.workflow.figure16 import stiction_study
+from checkvalve.workflow.force_estimates import model_flow_forces, trace_flow_forces
 from tests.conftest import REPO
 
 THRESHOLD = 0.05  # the report's negligibility threshold (5 % of the pressure force)
@@ -106,7 +107,7 @@ def test_figure16_runs_solved_on_an_executor_give_the_same_record(baseline, ship
     import dataclasses
 
     from checkvalve.workflow.executors import open_executor
-    from checkvalve.workflow.force_estimates import start_stiction_runs
+    from checkvalve.workflow.figure16 import start_stiction_runs
 
     films = (20e-6,)
     here = stiction_study(baseline, shipped["inlet"], films=films, synthetic=True)
