@@ -1,8 +1,9 @@
 """Seat and stop parameters from valve-position traces: windowed multiple shooting, IPOPT, profiles.
 
 Modules: :mod:`.settings` (free parameters, settings), :mod:`.experiment` (a trace file prepared: windows,
-noise), :mod:`.transcription` (the NLP), :mod:`.fit` (IPOPT, covariance, profiles, restarts), :mod:`.result`;
-the profile likelihood itself is generic (:mod:`checkvalve.estimation.profile`).
+noise), :mod:`.selection` (which samples: screening, windows of firm contact), :mod:`.transcription` (the
+NLP), :mod:`.fit` (IPOPT, covariance, profiles, restarts), :mod:`.result`; the profile likelihood itself is
+generic (:mod:`checkvalve.estimation.profile`).
 
 Why windows of firm contact
 ---------------------------
@@ -77,15 +78,10 @@ in a local minimum (seen on the inlet valve, whose damping barely enters the dat
 restarted from that point and the profiles are recomputed (at most twice).
 """
 
-from checkvalve.estimation.contact.experiment import (
-    Experiment,
-    Rejected,
-    Window,
-    prepare_experiment,
-    prepare_experiments,
-)
+from checkvalve.estimation.contact.experiment import Experiment, prepare_experiment, prepare_experiments
 from checkvalve.estimation.contact.fit import fit_contact
 from checkvalve.estimation.contact.result import ContactFit, ParameterEstimate
+from checkvalve.estimation.contact.selection import Rejected, Window
 from checkvalve.estimation.contact.settings import (
     DEFAULT_FREE,
     FREE_PARAMETERS,
