@@ -130,8 +130,12 @@ def test_each_calibrated_group_shows_what_its_coverage_study_measured(reduced_re
             assert any(q.name in sections["contact"] for q in contact.quantities if q.labels["valve"] == valve)
 
 
-def test_a_second_run_comes_from_the_cache(reduced_report, capsys):
-    _, recipes, out = reduced_report
+def test_a_second_run_comes_from_the_cache(reduced_report, tmp_path, capsys):
+    # on a copy of the session's report (the other tests read it as it was written)
+    _, done, before = reduced_report
+    recipes, out = tmp_path / "calibration", tmp_path / "reports"
+    shutil.copytree(done, recipes)
+    shutil.copytree(before, out)
     before = (out / "cd" / "cd_fit.json").stat().st_mtime_ns
     assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())

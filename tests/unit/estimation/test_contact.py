@@ -210,3 +210,47 @@ def test_a_fit_the_model_cannot_describe_is_a_failure_with_its_numbers(pset):
     exps = prepare_experiments(traces, "delivery", pset, settings, REPO / "datasets" / "lts_geometry.toml")
     with pytest.raises(EstimationError, match=r"reduced chi-square [0-9.e+]+ \(above 100\) over \d+ samples"):
         fit_contact(exps, pset, "delivery", settings=settings, profiles=False)
+
+
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        ({"warm_max_iter": 0}, "ContactSettings.warm_max_iter: 0; expected a whole number >= 1"),
+        ({"warm_mu_init": -1e-6}, "ContactSettings.warm_mu_init: -1e-06; expected a number > 0"),
+        (
+            {"ipopt_options": {"mumps_pivot_order": 6}},
+            "ContactSettings.ipopt_options: {'mumps_pivot_order': 6}; expected",
+        ),
+        ({"ipopt_options": (("max_iter", 5),)}, "ContactSettings.ipopt_options: max_iter set by other settings"),
+    ],
+)
+def test_bad_ipopt_settings_are_one_line_errors_before_any_fit(change, expected):
+    with pytest.raises(ParameterError) as err:
+        ContactSettings(**change)
+    assert str(err.value).startswith(expected) and "\n" not in str(err.value)
+
+
+def test_an_option_ipopt_does_not_know_is_one_line_naming_it(simulator, pset):
+    e = prepare_experiment(synthetic(simulator, revolutions=1, seed=3), "delivery", pset, ContactSettings(), "s3")
+    settings = ContactSettings(ipopt_options=(("mumps_pivot_ordr", 6),))
+    with pytest.raises(ParameterError) as err:
+        fit_contact([e], pset, "delivery", ("k_seat", "c_seat"), settings, profiles=False)
+    assert str(err.value) == (
+        "ContactSettings.ipopt_options (mumps_pivot_ordr): IPOPT refuses them: No such IPOPT option: mumps_pivot_ordr"
+    )
+
+
+def test_warm_starts_that_give_up_at_once_fall_back_to_cold_starts_with_the_same_profile(simulator, pset):
+    """warm_max_iter=1: every profile point's warm start stops before converging and is solved from a cold start;
+    the profile (points, verdicts, interval ends) is the default's to the solver's tolerance."""
+    e = prepare_experiment(synthetic(simulator, revolutions=1, noise_x=3e-6, noise_p=3e3, seed=4), "delivery",
+                           pset, ContactSettings(), "SYNTHETIC seed 4")  # fmt: skip
+    free = ("k_seat", "c_seat")
+    warm = fit_contact([e], pset, "delivery", free, ContactSettings())
+    cold = fit_contact([e], pset, "delivery", free, ContactSettings(warm_max_iter=1))
+    for n in free:
+        a, b = warm.estimate(n), cold.estimate(n)
+        assert a.identifiability == b.identifiability == "identifiable"
+        assert a.value == pytest.approx(b.value, rel=1e-6)
+        for x, y in zip(a.ci95_profile, b.ci95_profile, strict=True):
+            assert abs(x - y) < 1e-3 * a.stderr

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from checkvalve.choices import PHASES
+from checkvalve.errors import ParameterError
 
 __all__ = [
     "FreeParameter",
@@ -94,14 +95,18 @@ class ContactSettings:
     warm_max_iter : int, optional
         IPOPT's iteration limit from a warm start (a profile point from its neighbour's solution and
         multipliers); a point not solved by then is solved again from a cold start (a forward simulation),
-        which, where the neighbour's solution lies in another basin, takes a tenth of the iterations.
+        which does better where the neighbour's solution lies in another basin
+        (``benchmarks/bench_contact_ipopt.py``).
     warm_mu_init : float, optional
         IPOPT's initial barrier parameter from a warm start (a start near its solution needs no large one;
         1e-2, IPOPT's cold-start choice here, can lead a warm start away from it).
     ipopt_options : tuple of (str, object), optional
         Further IPOPT options for every solve, ``(name, value)`` without CasADi's ``ipopt.`` prefix (e.g.
         ``("linear_solver", "ma57")`` where HSL is installed); default MUMPS's QAMD fill-reducing ordering,
-        which factors these block-banded KKT systems in about half the time of its automatic choice.
+        which factors these block-banded KKT systems faster than its automatic choice
+        (``benchmarks/bench_contact_ipopt.py``). ``max_iter``, ``tol``, ``mu_init`` and the output options
+        are the fit's own (a :class:`~checkvalve.errors.ParameterError` here). A name IPOPT does not know is
+        a :class:`~checkvalve.errors.ParameterError` when the fit builds its solver.
     tol : float, optional
         IPOPT's convergence tolerance.
     revolutions : tuple of int or None, optional
@@ -143,7 +148,7 @@ class ContactSettings:
     pressure_sigma: float | None = None  # Pa, of the pressure difference; default estimated
     prior_decades: float = 3.0
     max_iter: int = 500
-    warm_max_iter: int = 50  # warm starts take 3-35 iterations where they converge (the shipped fits)
+    warm_max_iter: int = 50
     warm_mu_init: float = 1e-6
     ipopt_options: tuple[tuple[str, str | int | float], ...] = (("mumps_pivot_order", 6),)
     tol: float = 1e-8
@@ -161,6 +166,26 @@ class ContactSettings:
     outlier_sigmas: float = 8.0  # robust standard deviations (checkvalve.estimation.screening.isolated_spikes)
     #: (name, lower, upper) in SI: bounds that replace the defaults of :data:`FREE_PARAMETERS`
     bounds: tuple[tuple[str, float, float], ...] = ()
+
+    def __post_init__(self):
+        """The IPOPT settings checked here, before any fit: a bad one would only fail inside CasADi (with IPOPT's
+        option listing on stdout) at the first profile point, minutes into a fit."""
+        if not (isinstance(self.warm_max_iter, int) and self.warm_max_iter >= 1):
+            raise ParameterError(f"ContactSettings.warm_max_iter: {self.warm_max_iter!r}; expected a whole number >= 1")
+        if not (isinstance(self.warm_mu_init, (int, float)) and self.warm_mu_init > 0):
+            raise ParameterError(f"ContactSettings.warm_mu_init: {self.warm_mu_init!r}; expected a number > 0")
+        pairs = self.ipopt_options
+        if not (isinstance(pairs, tuple) and all(isinstance(o, tuple) and len(o) == 2 for o in pairs)):
+            raise ParameterError(
+                f"ContactSettings.ipopt_options: {pairs!r}; expected a tuple of (name, value) pairs, e.g. "
+                "(('mumps_pivot_order', 6),)"
+            )
+        taken = sorted({str(n) for n, _ in pairs} & {"max_iter", "tol", "mu_init", "print_level", "sb"})
+        if taken:
+            raise ParameterError(
+                f"ContactSettings.ipopt_options: {', '.join(taken)} set by other settings (max_iter, tol, "
+                "warm_max_iter, warm_mu_init) or by the fit itself; give them there"
+            )
 
     def bounds_of(self, name: str) -> tuple[float, float]:
         """The search bounds of free parameter ``name`` [SI].

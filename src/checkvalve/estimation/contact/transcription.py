@@ -14,7 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from checkvalve.errors import EstimationError
+from checkvalve.errors import EstimationError, ParameterError
 from checkvalve.estimation.contact.experiment import Experiment, load_shape
 from checkvalve.estimation.contact.settings import FREE_PARAMETERS, LINEAR_UNIT, ContactSettings, theta_of
 from checkvalve.model import parameter_names, valve_only_model
@@ -287,7 +287,14 @@ def build_problem(
         "ipopt.warm_start_mult_bound_push": 1e-9,
         "ipopt.mu_init": 1e-2,
     } | {f"ipopt.{name}": value for name, value in settings.ipopt_options}
-    solver = ca.nlpsol("contact", "ipopt", {"x": w, "f": f, "g": G}, opts)
+    try:
+        solver = ca.nlpsol("contact", "ipopt", {"x": w, "f": f, "g": G}, opts)
+    except RuntimeError as exc:  # an option IPOPT does not know (ContactSettings.ipopt_options)
+        names = ", ".join(str(n) for n, _ in settings.ipopt_options) or "(none)"
+        raise ParameterError(
+            f"ContactSettings.ipopt_options ({names}): IPOPT refuses them: "
+            + str(exc).strip().splitlines()[-1].split(".cpp:")[-1].split(": ", 1)[-1]
+        ) from None
     # a warm start is near its solution or in another basin: a barrier parameter started small saves the
     # iterations that bring 1e-2 down, and a low iteration limit hands a lost start back to a cold one
     # (built at its first use: a fit without profiles never warm-starts)
