@@ -289,8 +289,10 @@ def build_problem(
     } | {f"ipopt.{name}": value for name, value in settings.ipopt_options}
     try:
         solver = ca.nlpsol("contact", "ipopt", {"x": w, "f": f, "g": G}, opts)
-    except RuntimeError as exc:  # an option IPOPT does not know (ContactSettings.ipopt_options)
-        names = ", ".join(str(n) for n, _ in settings.ipopt_options) or "(none)"
+    except RuntimeError as exc:  # an option IPOPT does not know (ContactSettings.ipopt_options); else CasADi's own
+        if "No such IPOPT option" not in str(exc):
+            raise
+        names = ", ".join(str(n) for n, _ in settings.ipopt_options)
         raise ParameterError(
             f"ContactSettings.ipopt_options ({names}): IPOPT refuses them: "
             + str(exc).strip().splitlines()[-1].split(".cpp:")[-1].split(": ", 1)[-1]
