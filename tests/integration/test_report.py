@@ -132,10 +132,10 @@ def test_each_calibrated_group_shows_what_its_coverage_study_measured(reduced_re
 
 def test_a_second_run_comes_from_the_cache(reduced_report, tmp_path, capsys):
     # on a copy of the session's report (the other tests read it as it was written)
-    _, done, before = reduced_report
+    _, written_recipes, written = reduced_report
     recipes, out = tmp_path / "calibration", tmp_path / "reports"
-    shutil.copytree(done, recipes)
-    shutil.copytree(before, out)
+    shutil.copytree(written_recipes, recipes)
+    shutil.copytree(written, out)
     before = (out / "cd" / "cd_fit.json").stat().st_mtime_ns
     assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())
@@ -159,10 +159,10 @@ def test_run_takes_one_recipe_and_its_inputs(reduced_report, tmp_path, capsys):
 
 def test_a_failed_calibration_is_shown_as_failed_and_never_as_a_result(reduced_report, tmp_path, capsys):
     # a copy of the session's report, its delivery fit then made to fail: the rest comes from the cache
-    _, done, before = reduced_report
+    _, written_recipes, written = reduced_report
     recipes, out = tmp_path / "calibration", tmp_path / "reports"
-    shutil.copytree(done, recipes)
-    shutil.copytree(before, out)
+    shutil.copytree(written_recipes, recipes)
+    shutil.copytree(written, out)
     path = recipes / "contact_delivery.toml"
     path.write_text(path.read_text().replace('phases = "firm"', 'phases = "firm"\nmax_iter = 1'))
     assert main(["report", "--recipes", str(recipes), "--out", str(out)]) == 1
