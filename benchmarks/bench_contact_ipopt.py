@@ -13,9 +13,9 @@ geometry), three times:
   automatic ordering;
 - **now**: ``ContactSettings()``: those warm starts and MUMPS's QAMD ordering.
 
-Printed per valve: the wall time of each and the ratios to *before*, the profile points (IPOPT solves of
-the profiles) of each, and the largest change of an estimate or interval end from *before*, in units of
-its standard error.
+Printed per valve: the wall time of each and the ratios to *before*, the profile points of each (points
+solved; a warm start that falls back to a cold one is one point, two solves), and the largest change of an
+estimate or interval end from *before*, in units of its standard error.
 
 Run: ``python benchmarks/bench_contact_ipopt.py [--valves delivery inlet]``.
 """
