@@ -230,13 +230,19 @@ def test_bad_ipopt_settings_are_one_line_errors_before_any_fit(change, expected)
     assert str(err.value).startswith(expected) and "\n" not in str(err.value)
 
 
-def test_an_option_ipopt_does_not_know_is_one_line_naming_it(simulator, pset):
+def test_an_option_or_value_ipopt_refuses_is_one_line_naming_it(simulator, pset):
     e = prepare_experiment(synthetic(simulator, revolutions=1, seed=3), "delivery", pset, ContactSettings(), "s3")
     settings = ContactSettings(ipopt_options=(("mumps_pivot_ordr", 6),))
     with pytest.raises(ParameterError) as err:
         fit_contact([e], pset, "delivery", ("k_seat", "c_seat"), settings, profiles=False)
     assert str(err.value) == (
         "ContactSettings.ipopt_options (mumps_pivot_ordr): IPOPT refuses them: No such IPOPT option: mumps_pivot_ordr"
+    )
+    settings = ContactSettings(ipopt_options=(("mumps_pivot_order", 99),))  # a value out of IPOPT's range
+    with pytest.raises(ParameterError) as err:
+        fit_contact([e], pset, "delivery", ("k_seat", "c_seat"), settings, profiles=False)
+    assert str(err.value) == (
+        "ContactSettings.ipopt_options (mumps_pivot_order): IPOPT refuses them: Invalid options were detected by Ipopt."
     )
 
 

@@ -105,8 +105,8 @@ class ContactSettings:
         ``("linear_solver", "ma57")`` where HSL is installed); default MUMPS's QAMD fill-reducing ordering,
         which factors these block-banded KKT systems faster than its automatic choice
         (``benchmarks/bench_contact_ipopt.py``). ``max_iter``, ``tol``, ``mu_init`` and the output options
-        are the fit's own (a :class:`~checkvalve.errors.ParameterError` here). A name IPOPT does not know is
-        a :class:`~checkvalve.errors.ParameterError` when the fit builds its solver.
+        are the fit's own (a :class:`~checkvalve.errors.ParameterError` here). A name IPOPT does not know, or a
+        value it refuses, is a :class:`~checkvalve.errors.ParameterError` when the fit builds its solver.
     tol : float, optional
         IPOPT's convergence tolerance.
     revolutions : tuple of int or None, optional

@@ -289,8 +289,8 @@ def build_problem(
     } | {f"ipopt.{name}": value for name, value in settings.ipopt_options}
     try:
         solver = ca.nlpsol("contact", "ipopt", {"x": w, "f": f, "g": G}, opts)
-    except RuntimeError as exc:  # an option IPOPT does not know (ContactSettings.ipopt_options); else CasADi's own
-        if "No such IPOPT option" not in str(exc):
+    except RuntimeError as exc:  # an option IPOPT does not know or a value it refuses (ipopt_options); else CasADi's
+        if not any(m in str(exc) for m in ("No such IPOPT option", "Invalid options were detected by Ipopt")):
             raise
         names = ", ".join(str(n) for n, _ in settings.ipopt_options)
         raise ParameterError(
