@@ -285,13 +285,19 @@ def calibrate_contact(
     experiments = prepare_experiments(
         [(read_traces(p), str(p)) for p in trace_paths], valve, pset, settings, lts, scale_factor
     )
-    result = fit_contact(experiments, pset, valve, free, settings, profiles=profiles, progress=progress)
+    u_scale = scale_factor_uncertainty(lts, valve) if lts is not None else None
+    result = fit_contact(
+        experiments,
+        pset,
+        valve,
+        free,
+        settings,
+        profiles=profiles,
+        progress=progress,
+        rescale=1 + _SCALE_STEP if u_scale is not None else None,
+    )
     stamp = _stamp()
-    sensitivity = None
-    if lts is not None and (u_scale := scale_factor_uncertainty(lts, valve)) is not None:
-        if progress:
-            progress("scale-factor sensitivity: refitting with positions scaled by 1%")
-        sensitivity = _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale)
+    sensitivity = _scale_factor_sensitivity(result, u_scale) if u_scale is not None else None
     provenance = res.ContactProvenance(
         checkvalve=__version__,
         created=stamp,
@@ -328,26 +334,20 @@ def calibrate_contact(
 _SCALE_STEP = 0.01  # relative change of the positions for the scale-factor sensitivity
 
 
-def _scale_factor_sensitivity(result, experiments, pset, free, settings, u_scale: float) -> res.ScaleFactorSensitivity:
+def _scale_factor_sensitivity(result, u_scale: float) -> res.ScaleFactorSensitivity:
     """How the fitted contact parameters move with the LTS scale factor (Eq. 41 scales every position).
 
-    The fit is repeated on positions scaled by ``1 + _SCALE_STEP`` (no profiles, started at the optimum);
+    ``result.rescaled`` holds the fit repeated on positions scaled by ``1 + _SCALE_STEP`` (no profiles,
+    warm-started at the optimum: :func:`~checkvalve.estimation.contact.fit_contact` with ``rescale``);
     ``d ln p / d ln s`` per parameter (``d p / d ln s`` [SI] for the linear ones, offset and delay), and
     the standard error with the scale factor's uncertainty ``u_scale`` (relative) added in quadrature.
     """
-    from dataclasses import replace
+    from checkvalve.estimation.contact import FREE_PARAMETERS
 
-    from checkvalve.estimation.contact import FREE_PARAMETERS, fit_contact
-
-    scaled = [
-        replace(e, position=e.position * (1 + _SCALE_STEP), sigma_x=e.sigma_x * (1 + _SCALE_STEP)) for e in experiments
-    ]
-    start = {p.name: p.value for p in result.parameters}
-    moved = fit_contact(scaled, pset, result.valve, free, settings, start=start, profiles=False)
     dlns = math.log1p(_SCALE_STEP)
     sens, total = {}, {}
     for p in result.parameters:
-        q = moved.estimate(p.name).value
+        q = result.rescaled[p.name]
         if FREE_PARAMETERS[p.name].scale == "log":
             sens[p.name] = math.log(q / p.value) / dlns
             total[p.name] = math.hypot(p.stderr, p.value * sens[p.name] * u_scale)

@@ -44,7 +44,8 @@ dynamics, which Newton-based IPOPT needs. Each window is a multiple-shooting seg
   contact has two or more seatings, the fit measures that scatter: a first fit without the term, each
   seating's residual projected on its load shape, and the DerSimonian-Laird estimate of the variance
   beyond what the position noise explains; where it is above zero the fit is repeated with the term
-  and that sigma, and each parameter's standard error gets the Welch-Satterthwaite degrees of freedom
+  and that sigma (one NLP serves both: the seating errors held at zero in the first, their inverse
+  sigma an NLP parameter), and each parameter's standard error gets the Welch-Satterthwaite degrees of freedom
   of the scatter's share (its contact's ``seatings - 1``; the noise's share from the first fit's
   covariance at the same optimum), its profile threshold Student's t quantile squared. Repeatable
   seatings (the synthetic data) therefore cost nothing, and noise-free data are fitted to 1e-3 (the
@@ -63,8 +64,10 @@ dynamics, which Newton-based IPOPT needs. Each window is a multiple-shooting seg
 Uncertainty and identifiability
 -------------------------------
 The covariance is the parameter block of the inverse KKT matrix of the Gauss-Newton problem at the
-optimum (the Laplace approximation, prior included). For each free parameter a profile likelihood
-re-optimises the others (warm-started) on a grid stepping out from the optimum; the profile's
+optimum (the Laplace approximation, prior included), computed in null-space form: the constraints fix every
+unknown but the parameters, each window's first state and the seating errors, so the reduced Hessian on
+those is small (one sparse LU of the constraint Jacobian's determined columns). For each free parameter a
+profile likelihood re-optimises the others (warm-started) on a grid stepping out from the optimum; the profile's
 objective leaves out that parameter's own prior. Where it rises by the chi-square threshold (95 %, one
 degree of freedom, or t squared at a finite dof, scaled by the reduced chi-square if above one) on both
 sides the parameter is

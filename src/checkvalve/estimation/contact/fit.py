@@ -43,6 +43,7 @@ _AT_BOUND = 0.01  # theta units (decades, um, us): this close to its search boun
 #: a reduced chi-square above this says the model cannot describe the data (a fit of the right model to data
 #: with the noise it states stays near 1; the shipped traces give 1.0 +- 0.15)
 MAX_CHI2_REDUCED = 100.0
+_SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def fit_contact(
@@ -54,6 +55,7 @@ def fit_contact(
     start: dict[str, float] | None = None,
     profiles: bool = True,
     progress: Callable[[str], None] | None = None,
+    rescale: float | None = None,
 ) -> ContactFit:
     """Fit the free parameters of one valve to one or more prepared experiments (package docstring).
 
@@ -82,6 +84,10 @@ def fit_contact(
         standard errors only, verdict ``not_profiled``.
     progress : callable or None, optional
         ``progress(message)`` for each profile point and restart.
+    rescale : float or None, optional
+        Also refit with every measured position (its noise, the seating sigmas) times ``rescale``, warm-started
+        from the optimum on the same NLP: the estimates of a scale factor changed by that ratio (Eq. 41), in
+        the result's ``rescaled``. None: no such refit.
 
     Returns
     -------
@@ -89,7 +95,7 @@ def fit_contact(
         Per free parameter its estimate [SI], standard error, profile interval and verdict; the
         correlation matrix and the pairs beyond 0.95; the RMS residual [m], the reduced chi-square,
         IPOPT's status and iterations, the samples and windows fitted, the wall time, the model's
-        positions per file (NaN outside the windows) and the settings.
+        positions per file (NaN outside the windows), the settings, and the ``rescaled`` estimates.
 
     Raises
     ------
@@ -125,9 +131,11 @@ def fit_contact(
     # seatings per contact: windows that only invalid samples separate are pieces of one seating
     seatings = Counter(k[1] for k in {seating_key(i, w) for i, e in enumerate(experiments) for w in e.windows})
     estimated = {c for c, n in seatings.items() if n >= 2 and settings.seating_estimate and settings.seating_sigma > 0}
-    # the seatings of an estimated contact are first fitted without the term: their scatter gives its sigma
+    # the seatings of an estimated contact are first fitted without the term (its errors held at zero): their
+    # scatter gives its sigma
     seating = {c: 0.0 if c in estimated else settings.seating_sigma for c in seatings}
-    problem = build_problem(experiments, pset, valve, free, settings, seating)
+    problem = build_problem(experiments, pset, valve, free, settings, dict.fromkeys(seatings, settings.seating_sigma))
+    problem = problem.configured(seating)
     flat = pset.flat()
     theta0 = np.array(
         [
@@ -140,13 +148,12 @@ def fit_contact(
     theta0 = np.clip(theta0, problem.lbx[: len(free)], problem.ubx[: len(free)])
     sol, w_opt, status, iters = _solved(problem, problem.w0_builder(theta0))
     found = {c: _seating_scatter(problem, w_opt, experiments, pset, valve, c) for c in estimated}
-    pilot, drop = None, []  # the fit without the estimated seating terms, and their entries of the refit's unknowns
     scattered = {c: seatings[c] for c, sigma in found.items() if sigma > 0}  # contact -> its seatings
+    # the estimated seating terms' entries of the unknowns: held, they leave the position noise's share
+    drop = [j for k, j in problem.seating_index.items() if k[1] in estimated] if scattered else None
     if scattered:  # refit with the seating term the seatings' scatter calls for
-        pilot = problem
         seating.update(found)
-        problem = build_problem(experiments, pset, valve, free, settings, seating)
-        drop = [j for k, j in problem.seating_index.items() if k[1] in estimated]
+        problem = problem.configured(seating)
         sol, w_opt, status, more = _solved(problem, problem.w0_builder(theta0), iters)
         iters += more
     n_samples = sum(e.n_fitted for e in experiments)
@@ -166,12 +173,12 @@ def fit_contact(
         theta = w_opt[: len(free)]
         threshold = _threshold(settings.level, math.inf, chi2_red)
         # the same optimum without the estimated seating terms: the position noise's share of each variance
-        noise_only = covariance(pilot, np.delete(w_opt, drop)) if pilot is not None else None
+        noise_only = covariance(problem, w_opt, fixed=drop) if drop is not None else None
         estimates, better = [], None
         for j, name in enumerate(free):
             contact = name.rsplit("_", 1)[-1]
             dof = math.inf
-            if pilot is not None:  # the seatings of its own contact, or (offset, delay, ...) the fewest scattered
+            if drop is not None:  # the seatings of its own contact, or (offset, delay, ...) the fewest scattered
                 n_c = scattered.get(contact, min(scattered.values()))
                 dof = _effective_dof(cov[j, j], noise_only[j, j], n_c)
             threshold_j = _threshold(settings.level, dof, chi2_red)
@@ -218,6 +225,17 @@ def fit_contact(
             progress(f"a profile point lowers the objective by {f_opt - better[0]:.3g}: refitting from it")
         sol, w_opt, status, more = _solved(problem, better[1], iters)
         iters += more
+    rescaled = None
+    if rescale is not None:
+        if progress is not None:
+            progress(f"refitting with every position times {rescale:g} (the scale factor's sensitivity)")
+        moved = problem.configured(scale=rescale)
+        w_start = np.concatenate([w_opt[: len(free)], w_opt[len(free) :] * rescale])  # states in the scaled frame
+        lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
+        _, w_moved, st, _ = moved.solve(w_start, None, None, *lam)
+        if st not in _SOLVED:  # a cold start before giving up
+            _, w_moved, _, _ = _solved(moved, moved.w0_builder(w_opt[: len(free)]), iters)
+        rescaled = {n: value_of(n, w_moved[j]) for j, n in enumerate(free)}
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(sd, sd)
@@ -261,6 +279,7 @@ def fit_contact(
         experiments=tuple(experiments),
         fitted_positions=tuple(fitted),
         settings=settings,
+        rescaled=rescaled,
     )
 
 
@@ -268,7 +287,7 @@ def _solved(problem, w0: np.ndarray, before: int = 0):
     """IPOPT from ``w0``: ``(sol, w, status, iterations)``; an :class:`EstimationError` if it does not solve
     (``before``: the iterations of earlier solves of the same fit, for the message)."""
     sol, w, status, iters = problem.solve(w0)
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+    if status not in _SOLVED:
         raise EstimationError(f"IPOPT did not solve the contact fit: {status} after {before + iters} iterations")
     return sol, w, status, iters
 

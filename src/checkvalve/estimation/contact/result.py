@@ -184,6 +184,7 @@ class ContactFit(HtmlDisplay, Recorded):
     experiments: tuple[Experiment, ...]
     fitted_positions: tuple[np.ndarray, ...]  # per experiment: model position at the fitted samples, NaN elsewhere
     settings: ContactSettings = field(default_factory=ContactSettings)
+    rescaled: dict[str, float] | None = None  # fit_contact(rescale=...): the estimates [SI] on rescaled positions
 
     @property
     def rms_residual(self) -> float:

@@ -29,62 +29,154 @@ _RADAU_C = np.array([1.0 / 3.0, 1.0])
 
 @dataclass
 class Problem:
-    """The transcribed NLP of one fit: IPOPT solver, bounds, prior, and the functions the fit evaluates.
+    """The transcribed NLP of one fit: IPOPT solvers, bounds, priors, and the functions the fit evaluates.
 
     The unknowns ``w`` are the ``n_theta`` free parameters in NLP coordinates (decades, or um / us; see
     :func:`~checkvalve.estimation.contact.settings.theta_of`) first, then per window the scaled states
     ``(x [mm], v [0.1 m/s])`` at every sample, the Radau stages and (with a seating term) the window's
-    seating error [um].
+    seating error [um]. The NLP's parameters ``p`` (:meth:`configured`) are the scale of the measured
+    positions (1: as measured) and the inverse seating sigma [1/um] of each contact with seating errors;
+    one build serves every configuration.
 
     Parameters
     ----------
-    solver : casadi.Function
-        IPOPT on ``min f(w)`` subject to ``g(w) = 0`` (collocation and continuity) and the bounds.
-    w0_builder : callable
-        ``w0_builder(theta) -> numpy.ndarray``: a start for every unknown from a forward simulation of
-        the windows with the same discretisation at parameters ``theta``; raises
-        :class:`~checkvalve.errors.EstimationError` if a window cannot be simulated.
+    solver : callable
+        ``solver() -> casadi.Function``: IPOPT on ``min f(w; p)`` subject to ``g(w) = 0`` (collocation and
+        continuity) and the bounds, built at its first call (a design that only needs :func:`covariance`
+        never builds it).
+    warm_solver : callable
+        ``warm_solver() -> casadi.Function``: IPOPT for warm starts (:meth:`solve` with multipliers), the
+        barrier parameter and the iteration limit of ``ContactSettings.warm_mu_init`` and ``warm_max_iter``,
+        built at its first call.
+    start : callable
+        ``start(theta, scale) -> numpy.ndarray``: a start for every unknown from a forward simulation of
+        the windows with the same discretisation at parameters ``theta``, from the measured first sample
+        times ``scale``; raises :class:`~checkvalve.errors.EstimationError` if a window cannot be simulated.
     n_theta : int
         Number of free parameters.
     lbx, ubx : numpy.ndarray
-        Bounds of ``w``, shape ``(len(w),)``: the search bounds on the parameters, infinite elsewhere.
+        Bounds of ``w``, shape ``(len(w),)``: the search bounds on the parameters, 0 on the seating errors
+        of a contact configured without a seating term, infinite elsewhere.
     theta_prior : numpy.ndarray
         Centres of the Gaussian priors [NLP coordinates], shape ``(n_theta,)``: the parameter set's values
         (0 for offset and delay).
     prior_sigma : numpy.ndarray
         Their widths, shape ``(n_theta,)``: ``prior_decades`` for log parameters, 100 um / us for linear.
-    objective_parts : casadi.Function
-        ``w -> (data misfit, prior term per parameter)``; the objective is their sum.
+    parts : casadi.Function
+        ``(w, p) -> (data misfit, prior term per parameter)``; the objective is their sum.
     jac_g : casadi.Function
         ``w ->`` the (sparse) Jacobian of the equality constraints, shape ``(n_g, len(w))``.
-    hessian : numpy.ndarray or scipy.sparse.spmatrix
-        Hessian of the objective in ``w`` (constant: the objective is quadratic in the unknowns).
+    hessian_fn : casadi.Function
+        ``(w, p) ->`` the Hessian of the objective in ``w`` (the same at every ``w``: the objective is
+        quadratic in the unknowns).
     residual_fn : casadi.Function
         ``w ->`` the model's positions [m] at every fitted sample, windows in order.
     n_g : int
         Number of equality constraints.
+    free_states : numpy.ndarray
+        Indices of the unknowns the constraints leave free (the parameters, each window's first state, the
+        seating errors); the others follow from them.
     seating_index : dict
-        :func:`seating_key` of each seating with a seating term -> the index of its error [um] in ``w``.
-    warm_solver : callable or None
-        ``warm_solver() -> casadi.Function``: IPOPT for warm starts (:meth:`solve` with multipliers), the
-        barrier parameter and the iteration limit of ``ContactSettings.warm_mu_init`` and ``warm_max_iter``,
-        built at its first call; None: ``solver``.
+        :func:`seating_key` of each seating with a seating error -> the index of its error [um] in ``w``.
+    p : numpy.ndarray
+        The NLP's parameters as configured: ``(scale, 1 / sigma [1/um] per contact in seating_contacts)``.
+    seating_contacts : tuple of str
+        The contacts with seating errors, in the order of ``p[1:]``.
+    hessian : scipy.sparse.csc_matrix or None
+        ``hessian_fn`` at ``p`` (set by :func:`build_problem` and :meth:`configured`).
     """
 
-    solver: ca.Function
-    w0_builder: Callable
+    solver: Callable[[], ca.Function]
+    warm_solver: Callable[[], ca.Function]
+    start: Callable
     n_theta: int
     lbx: np.ndarray
     ubx: np.ndarray
     theta_prior: np.ndarray
     prior_sigma: np.ndarray
-    objective_parts: ca.Function  # w -> (data misfit, prior per parameter)
+    parts: ca.Function
     jac_g: ca.Function
-    hessian: np.ndarray | sp.spmatrix
+    hessian_fn: ca.Function
     residual_fn: ca.Function  # w -> model positions at the fitted samples
     n_g: int
+    free_states: np.ndarray
     seating_index: dict = field(default_factory=dict)  # seating_key -> index of its seating error in w
-    warm_solver: Callable[[], ca.Function] | None = None  # () -> IPOPT for warm starts; None: solver
+    p: np.ndarray = field(default_factory=lambda: np.ones(1))
+    seating_contacts: tuple[str, ...] = ()
+    hessian: sp.csc_matrix | None = None
+
+    def configured(self, seating: Mapping[str, float] | None = None, scale: float | None = None) -> Problem:
+        """The same NLP with other parameters: the same solvers, no new build.
+
+        Parameters
+        ----------
+        seating : mapping of str to float or None, optional
+            Seating sigma [m] by contact (of ``seating_contacts``); 0: that contact's seating errors are
+            held at zero (no seating term). Contacts not given keep theirs.
+        scale : float or None, optional
+            Every measured position (and its noise, and the seating sigmas) times ``scale``: the fit of a
+            scale factor changed by that ratio (Eq. 41). None: unchanged.
+
+        Returns
+        -------
+        Problem
+            A copy with ``p``, the seating errors' bounds and ``hessian`` set.
+
+        Raises
+        ------
+        ValueError
+            If a contact with a positive sigma has no seating errors in this NLP.
+        """
+        p = self.p.copy()
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        if scale is not None:
+            p[0] = scale
+        for contact, sigma in (seating or {}).items():
+            if contact not in self.seating_contacts:
+                if sigma > 0:
+                    raise ValueError(f"the NLP has no seating errors for the {contact} contact")
+                continue
+            p[1 + self.seating_contacts.index(contact)] = LINEAR_UNIT / sigma if sigma > 0 else 0.0
+            held = [j for k, j in self.seating_index.items() if k[1] == contact]
+            lbx[held], ubx[held] = (-np.inf, np.inf) if sigma > 0 else (0.0, 0.0)
+        return replace(self, p=p, lbx=lbx, ubx=ubx, hessian=_sparse(self.hessian_fn(np.zeros(lbx.size), p)))
+
+    def objective_parts(self, w: np.ndarray):
+        """The objective's parts at ``w`` (the objective is their sum), as configured.
+
+        Parameters
+        ----------
+        w : numpy.ndarray
+            The unknowns, shape ``(len(lbx),)``.
+
+        Returns
+        -------
+        misfit : casadi.DM
+            The data misfit (1 x 1).
+        prior : casadi.DM
+            The prior term of each free parameter, ``(n_theta, 1)``.
+        """
+        return self.parts(w, self.p)
+
+    def w0_builder(self, theta: np.ndarray) -> np.ndarray:
+        """A start for every unknown: the windows simulated forward at ``theta`` (``start``, at this scale).
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            The free parameters [NLP coordinates], shape ``(n_theta,)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The unknowns, shape ``(len(lbx),)``; seating errors at zero.
+
+        Raises
+        ------
+        checkvalve.errors.EstimationError
+            If a window cannot be simulated from ``theta``.
+        """
+        return self.start(theta, float(self.p[0]))
 
     def solve(self, w0, lbx=None, ubx=None, lam_x0=None, lam_g0=None):
         """IPOPT from ``w0`` (bounds default to the problem's; multipliers warm-start it): (sol, w, status, iters).
@@ -118,18 +210,24 @@ class Problem:
         """
         args = {
             "x0": w0,
+            "p": self.p,
             "lbg": 0.0,
             "ubg": 0.0,
             "lbx": self.lbx if lbx is None else lbx,
             "ubx": self.ubx if ubx is None else ubx,
         }
-        solver = self.solver
+        solver = self.solver()
         if lam_x0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
-            solver = self.warm_solver() if self.warm_solver else self.solver
+            solver = self.warm_solver()
         sol = solver(**args)
         st = solver.stats()
         return sol, np.asarray(sol["x"]).ravel(), st["return_status"], int(st["iter_count"])
+
+
+def _sparse(M) -> sp.csc_matrix:
+    """A CasADi matrix as a scipy CSC matrix."""
+    return sp.csc_matrix(M.sparse()) if hasattr(M, "sparse") else sp.csc_matrix(np.asarray(M))
 
 
 def _interval_function(f_model, nsub: int, h: float, n_theta: int, psym_of) -> ca.Function:
@@ -235,9 +333,13 @@ def build_problem(
     nsub = settings.substeps
     interval = {(c, h): _interval_function(models[c], nsub, h, n_theta, psym_of) for c in models for h in h_values}
     theta = ca.MX.sym("theta", n_theta)
+    contacts = tuple(c for c in ("seat", "stop", "switched") if seating.get(c, 0.0) > 0)
+    params = ca.MX.sym("p", 1 + len(contacts))  # the positions' scale, 1 / seating sigma [1/um] per contact
+    scale = params[0]
     j_delay = free.index("delay") if "delay" in free else None
     j_offset = free.index("offset") if "offset" in free else None
     blocks, cons, misfit, model_pos, inits, seatings, seating_index = [], [], 0, [], [], {}, {}
+    free_states = list(range(n_theta))
     for i, e in enumerate(experiments):
         h = round(float(np.median(np.diff(e.time))), 12)
         for win in e.windows:
@@ -250,23 +352,25 @@ def build_problem(
                 rate = ca.DM(np.vstack([e.dP_rate[a:b], e.dP_rate[a + 1 : b + 1]]))
                 dP = dP - theta[j_delay] * LINEAR_UNIT * rate
             g = interval[(win.contact, h)].map(N)(X[:, :-1], X[:, 1:], Zv, dP, ca.repmat(theta, 1, N))
+            at = n_theta + sum(blk.numel() for blk in blocks)
+            free_states += [at, at + 1]  # the window's first state; collocation and continuity give the rest
             blocks += [ca.vec(X), ca.vec(Zv)]
             cons.append(ca.vec(g))
             offset = theta[j_offset] * LINEAR_UNIT if j_offset is not None else 0.0
-            measured = ca.DM(e.position[a : b + 1]).T - offset
+            measured = scale * ca.DM(e.position[a : b + 1]).T - offset
             predicted = X[0, :] * _X_SCALE
-            sigma_s = seating.get(win.contact, 0.0)
             new_seating = False
-            if sigma_s > 0:  # um, times the window's normalised load; one unknown per seating (its pieces share it)
+            if win.contact in contacts:  # um, times the window's normalised load; one unknown per seating
                 key = seating_key(i, win)
                 new_seating = key not in seatings
                 if new_seating:
                     seatings[key] = ca.MX.sym("seating")
                     seating_index[key] = n_theta + sum(blk.numel() for blk in blocks)
+                    free_states.append(seating_index[key])
                     blocks.append(seatings[key])
-                    misfit = misfit + (seatings[key] * LINEAR_UNIT / sigma_s) ** 2
+                    misfit = misfit + (seatings[key] * params[1 + contacts.index(win.contact)] / scale) ** 2
                 predicted = predicted + seatings[key] * LINEAR_UNIT * ca.DM(load_shape(e, win, pset, valve)).T
-            misfit = misfit + ca.sumsqr((predicted - measured) / e.sigma_x)
+            misfit = misfit + ca.sumsqr((predicted - measured) / (scale * e.sigma_x))
             model_pos.append(predicted.T + offset)
             inits.append((e, win, h, new_seating))
     theta_prior = np.array([theta_of(n, flat[keys[n]]) if keys[n] else 0.0 for n in free])
@@ -275,7 +379,7 @@ def build_problem(
     f = misfit + ca.sum1(prior_terms)
     w = ca.vertcat(theta, *blocks)
     G = ca.vertcat(*cons)
-    H = ca.hessian(f, w)[0]  # constant: the objective is quadratic in the unknowns (Gauss-Newton)
+    nlp = {"x": w, "p": params, "f": f, "g": G}
     opts = {
         "print_time": False,
         "ipopt.print_level": 0,
@@ -287,50 +391,56 @@ def build_problem(
         "ipopt.warm_start_mult_bound_push": 1e-9,
         "ipopt.mu_init": 1e-2,
     } | {f"ipopt.{name}": value for name, value in settings.ipopt_options}
-    try:
-        solver = ca.nlpsol("contact", "ipopt", {"x": w, "f": f, "g": G}, opts)
-    except RuntimeError as exc:  # an option IPOPT does not know or a value it refuses (ipopt_options); else CasADi's
-        if not any(m in str(exc) for m in ("No such IPOPT option", "Invalid options were detected by Ipopt")):
-            raise
-        names = ", ".join(str(n) for n, _ in settings.ipopt_options)
-        raise ParameterError(
-            f"ContactSettings.ipopt_options ({names}): IPOPT refuses them: "
-            + str(exc).strip().splitlines()[-1].split(".cpp:")[-1].split(": ", 1)[-1]
-        ) from None
+
+    # both built at their first use (a design never solves; a fit without profiles never warm-starts)
+    @functools.cache
+    def solver() -> ca.Function:
+        try:
+            return ca.nlpsol("contact", "ipopt", nlp, opts)
+        except RuntimeError as exc:  # an option IPOPT does not know or a value it refuses (ipopt_options)
+            if not any(m in str(exc) for m in ("No such IPOPT option", "Invalid options were detected by Ipopt")):
+                raise
+            names = ", ".join(str(n) for n, _ in settings.ipopt_options)
+            raise ParameterError(
+                f"ContactSettings.ipopt_options ({names}): IPOPT refuses them: "
+                + str(exc).strip().splitlines()[-1].split(".cpp:")[-1].split(": ", 1)[-1]
+            ) from None
+
     # a warm start is near its solution or in another basin: a barrier parameter started small saves the
     # iterations that bring 1e-2 down, and a low iteration limit hands a lost start back to a cold one
-    # (built at its first use: a fit without profiles never warm-starts)
-    warm = functools.cache(
-        lambda: ca.nlpsol(
-            "contact_warm",
-            "ipopt",
-            {"x": w, "f": f, "g": G},
-            dict(opts, **{"ipopt.max_iter": settings.warm_max_iter, "ipopt.mu_init": settings.warm_mu_init}),
-        )
-    )
+    @functools.cache
+    def warm_solver() -> ca.Function:
+        solver()  # the options checked first
+        warm = {"ipopt.max_iter": settings.warm_max_iter, "ipopt.mu_init": settings.warm_mu_init}
+        return ca.nlpsol("contact_warm", "ipopt", nlp, opts | warm)
+
     lo = np.array([theta_of(n, settings.bounds_of(n)[0]) for n in free])
     hi = np.array([theta_of(n, settings.bounds_of(n)[1]) for n in free])
     n_w = w.size1()
     lbx = np.full(n_w, -np.inf)
     ubx = np.full(n_w, np.inf)
     lbx[:n_theta], ubx[:n_theta] = lo, hi
-    H_num = ca.Function("H", [w], [H])(np.zeros(n_w))
-    return Problem(
+    hessian_fn = ca.Function("H", [w, params], [ca.hessian(f, w)[0]])
+    problem = Problem(
         solver=solver,
-        w0_builder=_initialiser(inits, interval, nsub, n_theta),
+        warm_solver=warm_solver,
+        start=_initialiser(inits, interval, nsub, n_theta),
         n_theta=n_theta,
         lbx=lbx,
         ubx=ubx,
         theta_prior=theta_prior,
         prior_sigma=prior_sigma,
-        objective_parts=ca.Function("parts", [w], [misfit, prior_terms]),
+        parts=ca.Function("parts", [w, params], [misfit, prior_terms]),
         jac_g=ca.Function("jac_g", [w], [ca.jacobian(G, w)]),
-        hessian=sp.csc_matrix(H_num.sparse() if hasattr(H_num, "sparse") else np.asarray(H_num)),
+        hessian_fn=hessian_fn,
         residual_fn=ca.Function("model_positions", [w], [ca.vertcat(*model_pos)]),
         n_g=G.size1(),
+        free_states=np.array(free_states),
         seating_index=seating_index,
-        warm_solver=warm,
+        p=np.ones(1 + len(contacts)),
+        seating_contacts=contacts,
     )
+    return problem.configured({c: seating[c] for c in contacts}, scale=1.0)
 
 
 def seating_key(experiment: int, win) -> tuple:
@@ -352,7 +462,8 @@ def seating_key(experiment: int, win) -> tuple:
 
 
 def _initialiser(inits, interval, nsub, n_theta):
-    """``w0(theta)``: the windows simulated forward with the same discretisation (a feasible start)."""
+    """``w0(theta, scale)``: the windows simulated forward with the same discretisation (a feasible start)
+    from their first measured sample (positions times ``scale``)."""
     solvers = {}
     for key, fn in interval.items():
         U = ca.SX.sym("U", 2 + 4 * nsub)
@@ -365,7 +476,7 @@ def _initialiser(inits, interval, nsub, n_theta):
             {"abstol": 1e-12, "max_iter": 60, "error_on_fail": False},
         )
 
-    def build(theta: np.ndarray) -> np.ndarray:
+    def build(theta: np.ndarray, scale: float = 1.0) -> np.ndarray:
         parts = [theta]
         for e, win, h, seating in inits:
             a, N = win.start, win.intervals
@@ -373,7 +484,7 @@ def _initialiser(inits, interval, nsub, n_theta):
             X = np.zeros((2, N + 1))
             Z = np.zeros((4 * nsub, N))
             v0 = (e.position[a + 1] - e.position[a]) / (e.time[a + 1] - e.time[a])
-            X[:, 0] = [e.position[a] / _X_SCALE, v0 / _V_SCALE]
+            X[:, 0] = [scale * e.position[a] / _X_SCALE, scale * v0 / _V_SCALE]
             for k in range(N):
                 guess = np.tile(X[:, k], 1 + 2 * nsub)
                 sol = np.asarray(rf(guess, np.concatenate([X[:, k], e.dP[a + k : a + k + 2], theta]))).ravel()
@@ -389,8 +500,15 @@ def _initialiser(inits, interval, nsub, n_theta):
     return build
 
 
-def covariance(problem: Problem, w: np.ndarray) -> np.ndarray:
-    """Parameter block of the inverse KKT matrix of the Gauss-Newton problem (f = sum r^2, so J^T J = H/2).
+def covariance(problem: Problem, w: np.ndarray, fixed: Sequence[int] = ()) -> np.ndarray:
+    """Covariance of the free parameters of the Gauss-Newton problem at ``w`` (f = sum r^2, so J^T J = H/2).
+
+    The null-space form of the parameter block of the inverse KKT matrix: the constraints determine every
+    unknown but :attr:`Problem.free_states` (parameters, first states, seating errors), so ``w`` moves as
+    ``Z du`` with ``Z = [I; -A_y^-1 A_u]`` (``A`` the constraint Jacobian, ``y`` the determined unknowns)
+    and the covariance of ``u`` is the inverse of the reduced Hessian ``Z^T (H / 2) Z``. Unknowns that the
+    bounds fix (``lbx == ubx``: seating errors held at zero) and those in ``fixed`` are held: their
+    uncertainty is left out (``fixed``: the seating errors, for the position noise's share alone).
 
     Parameters
     ----------
@@ -398,22 +516,31 @@ def covariance(problem: Problem, w: np.ndarray) -> np.ndarray:
         The transcribed NLP.
     w : numpy.ndarray
         The unknowns at the optimum, shape ``(len(problem.lbx),)``.
+    fixed : sequence of int, optional
+        Indices of further unknowns held fixed (entries of ``problem.free_states``).
 
     Returns
     -------
     numpy.ndarray
         Covariance of the free parameters [NLP coordinates: decades^2, or um^2 / us^2], shape
-        ``(n_theta, n_theta)``, the prior included (the Laplace approximation); all ``inf`` if the KKT
-        matrix is singular.
+        ``(n_theta, n_theta)``, the prior included (the Laplace approximation); all ``inf`` if the reduced
+        Hessian is singular.
+
+    References
+    ----------
+    J. Nocedal, S. J. Wright, "Numerical Optimization", 2nd ed., Springer (2006), Section 16.2 (the
+    null-space method for equality-constrained quadratic programs).
     """
-    A = problem.jac_g(w)
-    A = sp.csc_matrix(A.sparse()) if hasattr(A, "sparse") else sp.csc_matrix(np.asarray(A))
-    n = w.size
-    K = sp.bmat([[problem.hessian / 2.0, A.T], [A, None]], format="csc")
-    rhs = np.zeros((n + problem.n_g, problem.n_theta))
-    rhs[np.arange(problem.n_theta), np.arange(problem.n_theta)] = 1.0
+    A = _sparse(problem.jac_g(w))
+    held = set(np.flatnonzero(problem.lbx == problem.ubx)) | set(fixed)
+    u = np.array([k for k in problem.free_states if k not in held])
+    y = np.setdiff1d(np.arange(w.size), problem.free_states)
+    Z = np.zeros((w.size, u.size))
+    Z[u, np.arange(u.size)] = 1.0
     try:
-        sol = spla.splu(K).solve(rhs)
-    except RuntimeError:  # singular KKT: no covariance
+        Z[y] = -spla.splu(A[:, y].tocsc()).solve(A[:, u].toarray())
+        H_u = Z.T @ (problem.hessian @ Z) / 2.0
+        cov = np.linalg.inv(H_u)
+    except (RuntimeError, np.linalg.LinAlgError):  # a singular reduced problem: no covariance
         return np.full((problem.n_theta, problem.n_theta), np.inf)
-    return sol[: problem.n_theta, :]
+    return cov[: problem.n_theta, : problem.n_theta]
