@@ -1,0 +1,93 @@
+"""The contact fit's one NLP: its configurations, the null-space covariance, the rescaled refit.
+
+Each is checked against what it stands for: the KKT matrix inverted whole, the NLP built without the
+term, a whole fit on rescaled positions. SYNTHETIC traces from the packaged model (tests/unit/estimation/
+test_contact.py ``synthetic``; the seeds below).
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from checkvalve.estimation.contact import ContactSettings, fit_contact, prepare_experiment
+from checkvalve.estimation.contact.experiment import with_seating_errors
+from checkvalve.estimation.contact.transcription import build_problem, covariance
+
+from .test_contact import synthetic
+
+FREE = ("k_seat", "c_seat", "k_stop", "c_stop")
+
+
+@pytest.fixture(scope="module")
+def scattered(simulator, pset):
+    """Four delivery seat windows (five revolutions, 3 um / 3 kPa noise, seed 21), each seating off by a
+    load-proportional error of 2 um sd (seed 22)."""
+    e = prepare_experiment(
+        synthetic(simulator, revolutions=5, noise_x=3e-6, noise_p=3e3, seed=21),
+        "delivery",
+        pset,
+        ContactSettings(),
+        "5",
+    )
+    return with_seating_errors(e, pset, "delivery", np.random.default_rng(22).normal(0.0, 2e-6, len(e.windows)))
+
+
+def kkt_inverse(problem, w):
+    """The parameter block of the inverse of the whole KKT matrix [[H/2, A^T], [A, 0]]."""
+    A = sp.csc_matrix(problem.jac_g(w).sparse())
+    keep = np.flatnonzero(problem.lbx != problem.ubx)  # unknowns the bounds hold are no unknowns
+    A, H = A[:, keep], problem.hessian[keep][:, keep]
+    K = sp.bmat([[H / 2.0, A.T], [A, None]], format="csc")
+    rhs = np.zeros((K.shape[0], problem.n_theta))
+    rhs[np.arange(problem.n_theta), np.arange(problem.n_theta)] = 1.0
+    return spla.splu(K).solve(rhs)[: problem.n_theta]
+
+
+def test_the_null_space_covariance_is_the_inverse_kkt_matrix(scattered, pset):
+    settings = ContactSettings()
+    problem = build_problem([scattered], pset, "delivery", FREE, settings)
+    assert problem.seating_index  # the seating errors are unknowns of their own
+    w = problem.w0_builder(problem.theta_prior)
+    cov, whole = covariance(problem, w), kkt_inverse(problem, w)
+    sd = np.sqrt(np.diag(whole))
+    np.testing.assert_allclose(cov / np.outer(sd, sd), whole / np.outer(sd, sd), rtol=0, atol=1e-9)
+    # with the seating term held at zero: the same as the NLP built without it
+    held = problem.configured({"seat": 0.0})
+    without = build_problem([scattered], pset, "delivery", FREE, settings, {"seat": 0.0, "stop": 2e-6})
+    seat_errors = [j for k, j in problem.seating_index.items() if k[1] == "seat"]
+    reference = kkt_inverse(without, np.delete(w, seat_errors))
+    np.testing.assert_allclose(covariance(held, w), reference, rtol=1e-9)
+    np.testing.assert_allclose(covariance(problem, w, fixed=seat_errors), reference, rtol=1e-9)
+    assert not np.allclose(cov, reference, rtol=1e-3)  # the term does widen it: the check above can fail
+
+
+def test_a_seating_term_held_at_zero_fits_as_the_nlp_built_without_it(scattered, pset):
+    settings = ContactSettings()
+    held = build_problem([scattered], pset, "delivery", FREE, settings).configured({"seat": 0.0})
+    without = build_problem([scattered], pset, "delivery", FREE, settings, {"seat": 0.0, "stop": 2e-6})
+    _, w_held, status, _ = held.solve(held.w0_builder(held.theta_prior))
+    _, w_without, _, _ = without.solve(without.w0_builder(without.theta_prior))
+    assert status == "Solve_Succeeded"
+    assert all(w_held[j] == 0.0 for k, j in held.seating_index.items() if k[1] == "seat")
+    np.testing.assert_allclose(w_held[: len(FREE)], w_without[: len(FREE)], rtol=0, atol=1e-7)  # decades
+    without.configured({"stop": 0.0, "seat": 0.0}).configured({"stop": 1e-6})  # fine: it has stop errors
+    with pytest.raises(ValueError, match="no seating errors for the stop contact"):
+        build_problem([scattered], pset, "delivery", FREE, settings, {"seat": 2e-6}).configured({"stop": 1e-6})
+
+
+def test_the_rescaled_estimates_are_a_whole_fit_to_rescaled_positions(simulator, pset):
+    """One revolution (noise 3 um / 3 kPa, seed 5), the seating term assumed (2 um): the rescaled NLP is the
+    fit to positions x 1.01 with their noise and the seating sigma x 1.01."""
+    settings = ContactSettings(seating_estimate=False)
+    e = prepare_experiment(synthetic(simulator, noise_x=3e-6, noise_p=3e3, seed=5), "delivery", pset, settings, "1")
+    free = ("k_seat", "c_seat")
+    r = fit_contact([e], pset, "delivery", free, settings, profiles=False, rescale=1.01)
+    scaled = replace(e, position=e.position * 1.01, sigma_x=e.sigma_x * 1.01)
+    whole = fit_contact([scaled], pset, "delivery", free, replace(settings, seating_sigma=2e-6 * 1.01), profiles=False)
+    for name in free:
+        moved, plain = r.rescaled[name], r.estimate(name)
+        assert moved == pytest.approx(whole.estimate(name).value, abs=1e-3 * plain.stderr)
+        assert abs(moved - plain.value) > 0.1 * plain.stderr  # a real move: the check above can fail
