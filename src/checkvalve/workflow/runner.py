@@ -1,6 +1,8 @@
 """Recipes run in dependency order, each result cached under the content hash of its inputs.
 
-``run_recipes`` is what ``calibrate run`` and ``calibrate report`` call. Each recipe writes into
+``run_recipes`` is what ``calibrate run`` and ``calibrate report`` call. A recipe starts as soon as the
+recipes it reads are done, beside the others that are running (one pool of worker processes; the pump
+recipe, which has a pool of its own, in a thread). Each recipe writes into
 ``<out>/<recipe name>/``: the files of its calibration (the same functions as the single-purpose
 subcommands) and ``stage.json``, the record of the run (status, hash, files, timing, provenance).
 A recipe runs in ``<out>/<recipe name>/.partial/``; only when it is done do its files replace its earlier
@@ -25,6 +27,8 @@ import shutil
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -331,13 +335,15 @@ def _extra(recipe: Recipe, ctx: RunContext) -> dict:
 
 def print_progress(message: str) -> None:
     """Progress on stderr (what the command line shows; module level, so that worker processes can use it).
+    One write per line: the pump's thread and the main thread never mix their lines.
 
     Parameters
     ----------
     message : str
         One line; it is printed indented by two spaces.
     """
-    print(f"  {message}", file=sys.stderr, flush=True)
+    sys.stderr.write(f"  {message}\n")
+    sys.stderr.flush()
 
 
 def _execute(recipe: Recipe, out: Path, inputs: Mapping[str, StageResult], ctx: RunContext):
@@ -358,27 +364,58 @@ def _partial(recipe: Recipe, ctx: RunContext) -> Path:
     return ctx.out_root / recipe.name / _PARTIAL
 
 
-def _execute_all(recipes: Sequence[Recipe], ctx: RunContext, done: Mapping[str, StageResult]) -> list[tuple]:
-    """Run independent recipes: side by side in processes when there are several and more than one
-    core is allowed (the contact fits of the two valves), else one after the other. The pump recipe
-    always runs here: it has a process pool (or a cluster) of its own."""
-    inputs = [{n: done[n] for n in r.upstream()} for r in recipes]
-    side_by_side = [r for r in recipes if r.kind != "pump"]
-    n = min(len(side_by_side), ctx.workers or os.cpu_count() or 1)
-    if n < 2:
-        return [_execute(r, _partial(r, ctx), i, ctx) for r, i in zip(recipes, inputs, strict=True)]
-    from checkvalve.workflow.executors import open_executor
+def _inputs(recipe: Recipe, done: Mapping[str, StageResult]) -> dict[str, StageResult]:
+    return {n: done[n] for n in recipe.upstream()}
 
-    child = replace(ctx, progress=print_progress if ctx.progress else None)
-    with open_executor(workers=n) as pool:
-        futures = [
-            pool.submit(_execute, r, _partial(r, ctx), i, child) if r.kind != "pump" else None
-            for r, i in zip(recipes, inputs, strict=True)
-        ]
-        return [
-            f.result() if f is not None else _execute(r, _partial(r, ctx), i, ctx)
-            for f, r, i in zip(futures, recipes, inputs, strict=True)
-        ]
+
+def _settle(
+    name: str, recipes: Mapping[str, Recipe], done: dict[str, StageResult], ctx: RunContext, strict_upstream: bool
+) -> tuple[Recipe, str] | None:
+    """A recipe whose inputs are done: recorded in ``done`` as skipped (an input did not succeed) or from the
+    cache (None), or its folder prepared for a run: (the recipe, its content hash)."""
+    r = recipes[name]
+    out = ctx.out_root / name
+    digest = content_hash(r, {n: done[n].hash for n in r.upstream()}, _extra(r, ctx))
+    bad = [(k, n) for k, names in r.needs.items() for n in names if not done[n].ok]
+    if bad:
+        key, n = bad[0]
+        why = f"the earlier result {n!r} {done[n].status}" + (f": {done[n].message}" if done[n].message else "")
+        if strict_upstream:
+            raise r.error(key, why)
+        done[name] = StageResult(
+            name=name, kind=r.kind, status="skipped", hash=digest, message=why, out_dir=out, created=utc_now()
+        )
+        ctx.say(f"{name}: skipped ({why})")
+        return None
+    cached = None if ctx.force else _load_record(out, digest)
+    if cached is not None:
+        done[name] = cached
+        ctx.say(f"{name}: {cached.status} (cached, inputs unchanged; {cached.wall_time_s:.1f} s when it ran)")
+        return None
+    _prepare(out, name, ctx)
+    return r, digest
+
+
+def _finish(recipe: Recipe, digest: str, outcome: tuple, ctx: RunContext, done: dict[str, StageResult]) -> None:
+    """A recipe that ran (``outcome``: what :func:`_execute` returned): its record and files put in place
+    (:func:`_install`) and the stage, its main result loaded, recorded in ``done``."""
+    files, ok, message, wall = outcome
+    out = ctx.out_root / recipe.name
+    stage = StageResult(
+        name=recipe.name,
+        kind=recipe.kind,
+        status="ok" if ok else "failed",
+        hash=digest,
+        message=message,
+        out_dir=out,
+        files=files,
+        wall_time_s=wall,
+        created=utc_now(),
+        inputs={k: tuple(FileRef(**f) for f in fs) for k, fs in recipe.input_files.items()},
+    )
+    _install(stage, ctx)
+    done[recipe.name] = replace(stage, data=_main_result(out, recipe.kind))
+    ctx.say(f"{recipe.name}: {stage.status} in {wall:.1f} s" + (f" ({message})" if message else ""))
 
 
 def run_recipes(
@@ -390,7 +427,14 @@ def run_recipes(
     """Run ``targets`` (default: every recipe) and what they need, in dependency order, from the cache
     where the inputs are unchanged. Returns the stages by name, in the order they finished.
 
-    Recipes whose inputs are all done run together (see :func:`_execute_all`).
+    Each recipe starts as soon as every recipe it reads is done (skipped or from the cache at once). With
+    ``ctx.workers`` (default: one per core) of at least 2, recipes that can run at the same time run side by
+    side: the pump recipe in a thread of this process, since it has a process pool (or a cluster) of its
+    own, at most one at a time; the others in one pool of that many processes, opened when two recipes first
+    overlap. A recipe that is the only one to run runs in this process, as does every recipe, one after the
+    other in dependency order, with ``workers=1``. A recipe's bad input stops the run: recipes not yet
+    started never start, those running are waited for (their files stay in ``.partial/``, which the next
+    run removes), then the error is raised.
     ``strict_upstream``: an input recipe that failed raises :class:`ParameterError` naming the recipe
     and the key (``calibrate run``); otherwise the recipe is recorded as ``skipped`` (``calibrate report``).
 
@@ -422,53 +466,56 @@ def run_recipes(
         file that a recipe would write and that no record lists as the recipe's.
     """
     ctx = ctx or RunContext()
+    workers = ctx.workers or os.cpu_count() or 1
+    child = replace(ctx, progress=print_progress if ctx.progress else None)  # what a pool worker can pickle
     done: dict[str, StageResult] = {}
     pending = dependency_order(recipes, list(targets) if targets else None)
-    while pending:
-        wave = [n for n in pending if all(u in done for u in recipes[n].upstream())]
-        pending = [n for n in pending if n not in wave]
-        to_run: list[tuple[Recipe, str]] = []
-        for name in wave:
-            r = recipes[name]
-            out = ctx.out_root / name
-            digest = content_hash(r, {n: done[n].hash for n in r.upstream()}, _extra(r, ctx))
-            bad = [(k, n) for k, names in r.needs.items() for n in names if not done[n].ok]
-            if bad:
-                key, n = bad[0]
-                why = f"the earlier result {n!r} {done[n].status}" + (f": {done[n].message}" if done[n].message else "")
-                if strict_upstream:
-                    raise r.error(key, why)
-                done[name] = StageResult(
-                    name=name, kind=r.kind, status="skipped", hash=digest, message=why, out_dir=out, created=utc_now()
-                )
-                ctx.say(f"{name}: skipped ({why})")
-                continue
-            cached = None if ctx.force else _load_record(out, digest)
-            if cached is not None:
-                done[name] = cached
-                ctx.say(f"{name}: {cached.status} (cached, inputs unchanged; {cached.wall_time_s:.1f} s when it ran)")
-                continue
-            _prepare(out, name, ctx)
-            ctx.say(f"{name}: running ({r.kind})")
-            to_run.append((r, digest))
-        outcomes = _execute_all([r for r, _ in to_run], ctx, done)
-        for (r, digest), (files, ok, message, wall) in zip(to_run, outcomes, strict=True):
-            out = ctx.out_root / r.name
-            stage = StageResult(
-                name=r.name,
-                kind=r.kind,
-                status="ok" if ok else "failed",
-                hash=digest,
-                message=message,
-                out_dir=out,
-                files=files,
-                wall_time_s=wall,
-                created=utc_now(),
-                inputs={k: tuple(FileRef(**f) for f in fs) for k, fs in r.input_files.items()},
-            )
-            _install(stage, ctx)
-            done[r.name] = replace(stage, data=_main_result(out, r.kind))
-            ctx.say(f"{r.name}: {stage.status} in {wall:.1f} s" + (f" ({message})" if message else ""))
+    queued: list[tuple[Recipe, str]] = []  # ready, folder prepared, not started
+    running: dict[Future, tuple[Recipe, str]] = {}
+    with ExitStack() as stack:  # the pool and the pump's thread, shut down (waited for) at the end
+        pool = thread = None
+        try:
+            while pending or queued or running:
+                while ready := [n for n in pending if all(u in done for u in recipes[n].upstream())]:
+                    pending = [n for n in pending if n not in ready]
+                    for name in ready:
+                        if job := _settle(name, recipes, done, ctx, strict_upstream):
+                            queued.append(job)
+                if queued and not running and (workers < 2 or len(queued) == 1):  # nothing to run beside it
+                    r, digest = queued.pop(0)
+                    ctx.say(f"{r.name}: running ({r.kind})")
+                    _finish(r, digest, _execute(r, _partial(r, ctx), _inputs(r, done), ctx), ctx, done)
+                    continue
+                for job in list(queued):
+                    r = job[0]
+                    kinds = [k.kind == "pump" for k, _ in running.values()]
+                    if r.kind == "pump":
+                        if any(kinds):
+                            continue
+                        if thread is None:
+                            thread = stack.enter_context(ThreadPoolExecutor(1, thread_name_prefix="checkvalve-pump"))
+                        future = thread.submit(_execute, r, _partial(r, ctx), _inputs(r, done), ctx)
+                    else:
+                        if kinds.count(False) >= workers:
+                            continue
+                        if pool is None:
+                            from checkvalve.workflow.executors import open_executor
+
+                            pool = stack.enter_context(open_executor(workers=workers))
+                        future = pool.submit(_execute, r, _partial(r, ctx), _inputs(r, done), child)
+                    ctx.say(f"{r.name}: running ({r.kind})")
+                    queued.remove(job)
+                    running[future] = job
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in [f for f in running if f in finished]:  # in the order they started
+                    r, digest = running.pop(future)
+                    _finish(r, digest, future.result(), ctx, done)
+        except BaseException:
+            for future in running:
+                future.cancel()
+            if left := [r.name for f, (r, _) in running.items() if not f.done()]:
+                ctx.say(f"stopping: waiting for {', '.join(left)} to end")
+            raise
     return done
 
 
