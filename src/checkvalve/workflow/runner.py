@@ -431,10 +431,10 @@ def run_recipes(
     ``ctx.workers`` (default: one per core) of at least 2, recipes that can run at the same time run side by
     side: the pump recipe in a thread of this process, since it has a process pool (or a cluster) of its
     own, at most one at a time; the others in one pool of that many processes, opened when two recipes first
-    overlap. A recipe that is the only one to run runs in this process, as does every recipe, one after the
-    other in dependency order, with ``workers=1``. A recipe's bad input stops the run: recipes not yet
-    started never start, those running are waited for (their files stay in ``.partial/``, which the next
-    run removes), then the error is raised.
+    overlap (the contact fits). A recipe that is the only one to run runs in this process, as does every
+    recipe, one after the other in the order they became ready, with ``workers=1``. A recipe's bad input
+    stops the run: recipes not yet started never start, those running are waited for (their files stay in
+    ``.partial/``, which the next run removes), then the error is raised.
     ``strict_upstream``: an input recipe that failed raises :class:`ParameterError` naming the recipe
     and the key (``calibrate run``); otherwise the recipe is recorded as ``skipped`` (``calibrate report``).
 
@@ -488,15 +488,15 @@ def run_recipes(
                     continue
                 for job in list(queued):
                     r = job[0]
-                    kinds = [k.kind == "pump" for k, _ in running.values()]
+                    pumps = [k.kind == "pump" for k, _ in running.values()]
                     if r.kind == "pump":
-                        if any(kinds):
+                        if any(pumps):
                             continue
                         if thread is None:
                             thread = stack.enter_context(ThreadPoolExecutor(1, thread_name_prefix="checkvalve-pump"))
                         future = thread.submit(_execute, r, _partial(r, ctx), _inputs(r, done), ctx)
                     else:
-                        if kinds.count(False) >= workers:
+                        if pumps.count(False) >= workers:
                             continue
                         if pool is None:
                             from checkvalve.workflow.executors import open_executor
