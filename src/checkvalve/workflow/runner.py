@@ -425,7 +425,8 @@ def run_recipes(
     strict_upstream: bool = False,
 ) -> dict[str, StageResult]:
     """Run ``targets`` (default: every recipe) and what they need, in dependency order, from the cache
-    where the inputs are unchanged. Returns the stages by name, in the order they finished.
+    where the inputs are unchanged. Returns the stages by name, in the order the runner saw them finish
+    (recipes found finished together: in the order they started).
 
     Each recipe starts as soon as every recipe it reads is done (skipped or from the cache at once). With
     ``ctx.workers`` (default: one per core) of at least 2, recipes that can run at the same time run side by

@@ -38,7 +38,8 @@ def scattered(simulator, pset):
 def kkt_inverse(problem, w):
     """The parameter block of the inverse of the whole KKT matrix [[H/2, A^T], [A, 0]]."""
     A = sp.csc_matrix(problem.jac_g(w).sparse())
-    keep = np.flatnonzero(problem.lbx != problem.ubx)  # unknowns the bounds hold are no unknowns
+    held = (problem.lbx == problem.ubx) & (np.arange(w.size) >= problem.n_theta)  # seating errors held at zero
+    keep = np.flatnonzero(~held)
     A, H = A[:, keep], problem.hessian[keep][:, keep]
     K = sp.bmat([[H / 2.0, A.T], [A, None]], format="csc")
     rhs = np.zeros((K.shape[0], problem.n_theta))
@@ -69,11 +70,11 @@ def test_a_seating_term_held_at_zero_fits_as_the_nlp_built_without_it(scattered,
     held = build_problem([scattered], pset, "delivery", FREE, settings).configured({"seat": 0.0})
     without = build_problem([scattered], pset, "delivery", FREE, settings, {"seat": 0.0, "stop": 2e-6})
     _, w_held, status, _ = held.solve(held.w0_builder(held.theta_prior))
-    _, w_without, _, _ = without.solve(without.w0_builder(without.theta_prior))
-    assert status == "Solve_Succeeded"
+    _, w_without, status_without, _ = without.solve(without.w0_builder(without.theta_prior))
+    assert status == status_without == "Solve_Succeeded"
     assert all(w_held[j] == 0.0 for k, j in held.seating_index.items() if k[1] == "seat")
     np.testing.assert_allclose(w_held[: len(FREE)], w_without[: len(FREE)], rtol=0, atol=1e-7)  # decades
-    without.configured({"stop": 0.0, "seat": 0.0}).configured({"stop": 1e-6})  # fine: it has stop errors
+    without.configured({"stop": 0.0, "seat": 0.0}).configured({"stop": 1e-6})  # fine: the stop is in its NLP
     with pytest.raises(ValueError, match="no seating errors for the stop contact"):
         build_problem([scattered], pset, "delivery", FREE, settings, {"seat": 2e-6}).configured({"stop": 1e-6})
 
@@ -86,8 +87,21 @@ def test_the_rescaled_estimates_are_a_whole_fit_to_rescaled_positions(simulator,
     free = ("k_seat", "c_seat")
     r = fit_contact([e], pset, "delivery", free, settings, profiles=False, rescale=1.01)
     scaled = replace(e, position=e.position * 1.01, sigma_x=e.sigma_x * 1.01)
-    whole = fit_contact([scaled], pset, "delivery", free, replace(settings, seating_sigma=2e-6 * 1.01), profiles=False)
+    whole = fit_contact(
+        [scaled], pset, "delivery", free, replace(settings, seating_sigma=settings.seating_sigma * 1.01), profiles=False
+    )
     for name in free:
         moved, plain = r.rescaled[name], r.estimate(name)
         assert moved == pytest.approx(whole.estimate(name).value, abs=1e-3 * plain.stderr)
         assert abs(moved - plain.value) > 0.1 * plain.stderr  # a real move: the check above can fail
+
+
+def test_a_parameter_with_equal_search_bounds_keeps_its_covariance(scattered, pset):
+    """The covariance is the data's: a search that allows one value of c_seat does not make it known."""
+    c = pset.delivery.c_seat
+    settings = ContactSettings(bounds=(("c_seat", c, c),))
+    problem = build_problem([scattered], pset, "delivery", FREE, settings)
+    w = problem.w0_builder(problem.theta_prior)
+    np.testing.assert_allclose(covariance(problem, w), kkt_inverse(problem, w), rtol=1e-8)
+    with pytest.raises(ValueError, match="not parameters"):
+        covariance(problem, w, fixed=[1])

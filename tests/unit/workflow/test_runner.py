@@ -108,8 +108,9 @@ def _at(events, name: str, what: str) -> int:
 
 
 def test_a_recipe_starts_when_its_inputs_are_done_not_when_the_others_are(schedule, tmp_path):
-    # cd is slow (it waits for lts to start); lts needs only refractive. A scheduler by waves runs lts after cd.
-    stages, events, _ = schedule({"cd", "refractive", "lts"}, {"cd": {"wait_for": "lts"}})
+    # cd is slow (it waits for lts to start, then 0.5 s: the two never end together); lts needs only refractive.
+    # A scheduler by waves runs lts after cd.
+    stages, events, _ = schedule({"cd", "refractive", "lts"}, {"cd": {"wait_for": "lts", "sleep": 0.5}})
     assert _at(events, "refractive", "end") < _at(events, "lts", "start") < _at(events, "cd", "end")
     assert list(stages) == [e[0] for e in events if e[1] == "end"]  # in the order they finished
     assert all(s.ok and not s.cached for s in stages.values())

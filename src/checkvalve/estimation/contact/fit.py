@@ -86,8 +86,9 @@ def fit_contact(
         ``progress(message)`` for each profile point and restart.
     rescale : float or None, optional
         Also refit with every measured position (its noise, the seating sigmas) times ``rescale``, warm-started
-        from the optimum on the same NLP: the estimates of a scale factor changed by that ratio (Eq. 41), in
-        the result's ``rescaled``. None: no such refit.
+        from the optimum on the same NLP (a cold start if that does not converge): the estimates of a scale
+        factor changed by that ratio (Eq. 41), in the result's ``rescaled``; not counted in its wall time
+        and iterations. None: no such refit.
 
     Returns
     -------
@@ -100,7 +101,7 @@ def fit_contact(
     Raises
     ------
     checkvalve.errors.ParameterError
-        If a free parameter is unknown or none is given.
+        If a free parameter is unknown or none is given, or IPOPT refuses ``settings.ipopt_options``.
     checkvalve.errors.EstimationError
         If a file's position is constant over its windows (a trace stuck at its rail), IPOPT does not solve
         the fit (at the start or after a restart), a window cannot be simulated from the starting values,
@@ -225,16 +226,23 @@ def fit_contact(
             progress(f"a profile point lowers the objective by {f_opt - better[0]:.3g}: refitting from it")
         sol, w_opt, status, more = _solved(problem, better[1], iters)
         iters += more
+    wall_time = time.perf_counter() - t_start
     rescaled = None
     if rescale is not None:
         if progress is not None:
             progress(f"refitting with every position times {rescale:g} (the scale factor's sensitivity)")
         moved = problem.configured(scale=rescale)
-        w_start = np.concatenate([w_opt[: len(free)], w_opt[len(free) :] * rescale])  # states in the scaled frame
+        w_start = w_opt.copy()
+        w_start[len(free) :] *= rescale  # states and seating errors in the scaled frame
+        if "offset" in free:
+            w_start[free.index("offset")] *= rescale
         lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
         _, w_moved, st, _ = moved.solve(w_start, None, None, *lam)
         if st not in _SOLVED:  # a cold start before giving up
-            _, w_moved, _, _ = _solved(moved, moved.w0_builder(w_opt[: len(free)]), iters)
+            try:
+                _, w_moved, _, _ = _solved(moved, moved.w0_builder(w_opt[: len(free)]))
+            except EstimationError as exc:
+                raise EstimationError(f"the refit with the positions times {rescale:g}: {exc}") from None
         rescaled = {n: value_of(n, w_moved[j]) for j, n in enumerate(free)}
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -272,7 +280,7 @@ def fit_contact(
             n_samples=n_samples,
             n_windows=sum(len(e.windows) for e in experiments),
             seating=tuple(SeatingRecord(c, n, seating[c] * 1e6, c in estimated) for c, n in sorted(seatings.items())),
-            wall_time_s=time.perf_counter() - t_start,
+            wall_time_s=wall_time,
             experiments=tuple(ExperimentRecord.of(e) for e in experiments),
         ),
         correlation=corr,

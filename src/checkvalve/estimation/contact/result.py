@@ -174,7 +174,8 @@ class ContactFit(HtmlDisplay, Recorded):
     The record's ``valve``, ``parameters``, ``correlated_pairs``, ``chi2_reduced``, ``success``,
     ``status``, ``iterations``, ``n_samples`` and ``n_windows`` read as attributes of the fit too, and
     ``rms_residual`` [m] and ``wall_time`` [s] as its ``rms_residual_um`` and ``wall_time_s`` in SI;
-    ``correlation`` is the record's correlation matrix as an array.
+    ``correlation`` is the record's correlation matrix as an array; ``rescaled`` the estimates [SI] of the
+    refit with every position rescaled (``fit_contact(rescale=...)``; None without it).
     """
 
     record_type = ContactFitRecord

@@ -115,7 +115,8 @@ class Problem:
             held at zero (no seating term). Contacts not given keep theirs.
         scale : float or None, optional
             Every measured position (and its noise, and the seating sigmas) times ``scale``: the fit of a
-            scale factor changed by that ratio (Eq. 41). None: unchanged.
+            scale factor changed by that ratio (Eq. 41); the seating errors' load shapes stay those of the
+            measured positions (seated, the spring force barely changes). None: unchanged.
 
         Returns
         -------
@@ -202,6 +203,12 @@ class Problem:
             IPOPT's return status (``"Solve_Succeeded"``, ``"Solved_To_Acceptable_Level"``, or a failure).
         iterations : int
             IPOPT iterations.
+
+        Raises
+        ------
+        checkvalve.errors.ParameterError
+            At the first solve (when IPOPT is built), if IPOPT refuses a name or value of
+            ``ContactSettings.ipopt_options``.
 
         References
         ----------
@@ -293,8 +300,9 @@ def build_problem(
     Returns
     -------
     Problem
-        The NLP with its IPOPT solver (exact Hessian of the Lagrangian), bounds, priors, start builder
-        and the functions the fit and its covariance evaluate.
+        The NLP with its IPOPT solvers (exact Hessian of the Lagrangian; built at the first solve, which
+        raises :class:`~checkvalve.errors.ParameterError` for ``ipopt_options`` IPOPT refuses), bounds,
+        priors, start builder and the functions the fit and its covariance evaluate.
 
     Raises
     ------
@@ -517,7 +525,7 @@ def covariance(problem: Problem, w: np.ndarray, fixed: Sequence[int] = ()) -> np
     w : numpy.ndarray
         The unknowns at the optimum, shape ``(len(problem.lbx),)``.
     fixed : sequence of int, optional
-        Indices of further unknowns held fixed (entries of ``problem.free_states``).
+        Indices of further unknowns held fixed (entries of ``problem.free_states`` past the parameters).
 
     Returns
     -------
@@ -526,13 +534,22 @@ def covariance(problem: Problem, w: np.ndarray, fixed: Sequence[int] = ()) -> np
         ``(n_theta, n_theta)``, the prior included (the Laplace approximation); all ``inf`` if the reduced
         Hessian is singular.
 
+    Raises
+    ------
+    ValueError
+        If ``fixed`` names a parameter or an unknown the constraints determine.
+
     References
     ----------
     J. Nocedal, S. J. Wright, "Numerical Optimization", 2nd ed., Springer (2006), Section 16.2 (the
     null-space method for equality-constrained quadratic programs).
     """
+    if not set(fixed) <= set(problem.free_states[problem.n_theta :].tolist()):
+        raise ValueError("covariance: fixed must index unknowns that the constraints leave free, not parameters")
     A = _sparse(problem.jac_g(w))
-    held = set(np.flatnonzero(problem.lbx == problem.ubx)) | set(fixed)
+    # held by their bounds: seating errors configured without their term (a parameter whose search bounds
+    # are equal stays in: the covariance is the data's, whatever the search allows)
+    held = {k for k in np.flatnonzero(problem.lbx == problem.ubx) if k >= problem.n_theta} | set(fixed)
     u = np.array([k for k in problem.free_states if k not in held])
     y = np.setdiff1d(np.arange(w.size), problem.free_states)
     Z = np.zeros((w.size, u.size))
