@@ -94,6 +94,10 @@ def profile_likelihood(
     best : (float, numpy.ndarray) or None
         The lowest point met, (objective with every prior, w): when it lies below the optimum the
         optimiser had stopped in a local minimum, and the caller may restart from it.
+    stopped : dict of int to float
+        Per side (-1 lower, +1 upper) that ended because no solve (warm, then cold) converged: the value
+        of parameter ``j`` [theta scale] where it failed. A side not listed ended for the data's reasons
+        (a crossing, flat, its search bound or ``max_steps``).
 
     References
     ----------
@@ -106,6 +110,7 @@ def profile_likelihood(
     base = float(misfit[0] + np.sum(prior) - prior[j])
     points = [(float(w_opt[j]), 0.0, ())]
     best = None  # (objective with every prior, w) of the lowest profile point
+    stopped: dict[int, float] = {}  # side -> where no solve converged
 
     def solve_at(value, w_prev, lam_x, lam_g):
         """Parameter ``j`` fixed at ``value``, the others re-optimised: (sol, w, delta, pinned), or None."""
@@ -147,6 +152,7 @@ def profile_likelihood(
             value = float(np.clip(value + delta_theta, problem.lbx[j], problem.ubx[j]))
             solved = solve_at(value, w_prev, lam_x, lam_g)
             if solved is None:
+                stopped[int(direction)] = value
                 break
             s, w_new, delta, pinned = solved
             points.append((value, delta, pinned))
@@ -166,7 +172,7 @@ def profile_likelihood(
             if delta - last < 0.25 * threshold:  # flattish: widen the step
                 delta_theta = min(abs(delta_theta) * 2.0, 4.0 * step) * direction
             w_prev, (lam_x, lam_g), last = w_new, lam, delta
-    return tuple(sorted(points)), best
+    return tuple(sorted(points)), best, stopped
 
 
 def crossing(points, threshold: float, side: int):

@@ -105,3 +105,19 @@ def test_a_parameter_with_equal_search_bounds_keeps_its_covariance(scattered, ps
     np.testing.assert_allclose(covariance(problem, w), kkt_inverse(problem, w), rtol=1e-8)
     with pytest.raises(ValueError, match="not parameters"):
         covariance(problem, w, fixed=[1])
+
+
+def test_a_profile_side_the_solver_ended_before_a_crossing_says_so():
+    from checkvalve.estimation.contact.fit import _solver_ended
+    from checkvalve.estimation.contact.result import estimate_from_profile
+
+    # ln-decade coordinate of c_seat; crosses 3.84 below the optimum, flat above it
+    theta = 3.0
+    points = tuple((theta + d, 10.0 * d * d if d < 0 else 0.001, ()) for d in (-1.0, -0.5, 0.0, 0.5, 1.0))
+    points = tuple((t, 0.0 if t == theta else dl, p) for t, dl, p in points)
+    est = estimate_from_profile("c_seat", theta, 0.01, points, 3.84)
+    assert est.ci95_profile[0] is not None and est.ci95_profile[1] is None
+    noted = _solver_ended(est, {1: theta + 1.5})
+    assert "upper side ends at 3.162e+04 N*s/m, where IPOPT solved no point" in noted.note
+    assert _solver_ended(est, {-1: theta - 1.5}) == est  # that side crossed first: the data bound it
+    assert _solver_ended(est, {}) == est

@@ -39,7 +39,7 @@ class KnownProfile:
 def run(problem, **kwargs):
     w_opt = np.array([0.0, 0.5])
     sol = {"lam_x": np.zeros(2), "lam_g": np.zeros(0)}
-    points, _ = profile_likelihood(
+    points, _, _ = profile_likelihood(
         problem, sol, w_opt, 0, THRESHOLD, first_step=0.05, step=0.25, max_steps=40, **kwargs
     )
     return points
@@ -98,3 +98,28 @@ def test_a_rise_after_the_flat_points_is_found_by_the_solve_at_the_bound(shape):
     sees it, and the side steps on to the same crossing the whole profile gives (not an open side)."""
     hi = ends(run(KnownProfile(shape)))[1]
     assert hi is not None and hi == ends(run(KnownProfile(shape), flat_points=0))[1]
+
+
+class FailsAbove(KnownProfile):
+    """A solver that solves no point beyond ``limit`` on the upper side, warm or cold (the profile rises there)."""
+
+    def __init__(self, shape, limit):
+        super().__init__(shape)
+        self.limit = limit
+
+    def solve(self, w0, lbx=None, ubx=None, lam_x0=None, lam_g0=None):
+        sol, w, status, iters = super().solve(w0, lbx, ubx, lam_x0, lam_g0)
+        return sol, w, ("Infeasible_Problem_Detected" if w[0] > self.limit else status), iters
+
+
+def test_a_side_the_solver_ends_is_reported_with_where_it_failed():
+    problem = FailsAbove(lambda t: 10.0 * t * t if t < 0 else 0.1 * t, limit=1.0)
+    w_opt, sol = np.array([0.0, 0.5]), {"lam_x": np.zeros(2), "lam_g": np.zeros(0)}
+    points, _, stopped = profile_likelihood(problem, sol, w_opt, 0, THRESHOLD, first_step=0.05, step=0.25, max_steps=40)
+    assert list(stopped) == [1] and stopped[1] > 1.0  # the upper side, at the first value past the limit
+    assert max(t for t, _, _ in points) <= 1.0 < stopped[1]  # its points stop before it
+    assert ends(points) == (pytest.approx(-np.sqrt(THRESHOLD / 10.0), rel=1e-12), None)
+    _, _, none = profile_likelihood(
+        KnownProfile(problem.shape), sol, w_opt, 0, THRESHOLD, first_step=0.05, step=0.25, max_steps=40
+    )
+    assert none == {}  # the same profile solved everywhere: no side is the solver's

@@ -72,7 +72,8 @@ objective leaves out that parameter's own prior. Where it rises by the chi-squar
 degree of freedom, or t squared at a finite dof, scaled by the reduced chi-square if above one) on both
 sides the parameter is
 ``identifiable`` with that interval; on one side only, ``lower_bound_only`` or ``upper_bound_only``
-with the bound; on neither, within the parameter's bounds, ``not_identifiable``. A rise that happens
+with the bound; on neither, within the parameter's bounds, ``not_identifiable`` (a side that ends
+because IPOPT solves no point there, warm or cold, before it crosses says so in the note). A rise that happens
 only where another free parameter sits at its search bound is no interval end: it is the search
 bound's doing (seen on the inlet valve: a stiffer seat fits as well with a proportionally larger
 damping, until the damping reaches its bound). A profile point whose objective (every prior

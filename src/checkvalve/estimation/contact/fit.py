@@ -17,6 +17,7 @@ from checkvalve.estimation.contact.result import (
     ContactFit,
     ContactFitRecord,
     ExperimentRecord,
+    ParameterEstimate,
     SeatingRecord,
     estimate_from_profile,
 )
@@ -197,7 +198,7 @@ def fit_contact(
             else:
                 sd_j = math.sqrt(cov[j, j]) if np.isfinite(cov[j, j]) and cov[j, j] > 0 else settings.profile_step
                 first = float(np.clip(0.5 * sd_j, 1e-6, settings.profile_step))
-                prof, best = (
+                prof, best, stopped = (
                     profile_likelihood(
                         problem,
                         sol,
@@ -213,11 +214,13 @@ def fit_contact(
                         at_bound=_AT_BOUND,
                     )
                     if profiles
-                    else ((), None)
+                    else ((), None, {})
                 )
                 if best is not None and (better is None or best[0] < better[0]):
                     better = best
-                est = estimate_from_profile(name, theta[j], cov[j, j], prof, threshold_j, free, dof)
+                est = _solver_ended(
+                    estimate_from_profile(name, theta[j], cov[j, j], prof, threshold_j, free, dof), stopped
+                )
             estimates.append(est)
         # a profile that went below the optimum found a better one: start again from there
         if better is None or better[0] > f_opt - _RESTART_FRACTION * threshold or restart == _MAX_RESTARTS:
@@ -298,6 +301,21 @@ def _solved(problem, w0: np.ndarray, before: int = 0):
     if status not in _SOLVED:
         raise EstimationError(f"IPOPT did not solve the contact fit: {status} after {before + iters} iterations")
     return sol, w, status, iters
+
+
+def _solver_ended(est: ParameterEstimate, stopped: dict[int, float]) -> ParameterEstimate:
+    """``est`` with a note for each side of its profile that ended because IPOPT solved no point there
+    (``stopped``: side -> theta, from :func:`profile_likelihood`) before the profile crossed: that side's
+    missing bound is the solver's, not the data's."""
+    ends = dict(zip((-1, 1), est.ci95_profile, strict=True))
+    notes = [
+        f"its profile's {'lower' if side < 0 else 'upper'} side ends at {value_of(est.name, theta):.4g} "
+        f"{est.unit}, where IPOPT solved no point (warm or cold): no bound on that side is the solver's doing, "
+        "not the data's"
+        for side, theta in sorted(stopped.items())
+        if ends[side] is None
+    ]
+    return replace(est, note="; ".join(n for n in (est.note, *notes) if n)) if notes else est
 
 
 def _seating_scatter(problem, w: np.ndarray, experiments, pset: ParameterSet, valve: str, contact: str) -> float:
