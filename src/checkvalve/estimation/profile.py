@@ -12,9 +12,44 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["profile_likelihood", "crossing"]
+__all__ = ["profile_likelihood", "crossing", "solve_warm_then_cold", "SOLVED"]
 
 log = logging.getLogger(__name__)
+
+#: IPOPT's return statuses of a solution
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def solve_warm_then_cold(problem, w0: np.ndarray, theta: np.ndarray, lam_x, lam_g, lbx=None, ubx=None):
+    """``problem.solve`` from ``w0`` with the multipliers ``lam_x``, ``lam_g`` (a warm start); where that
+    does not solve, again from ``problem.w0_builder(theta)`` (a cold start from a forward simulation).
+
+    Parameters
+    ----------
+    problem : object
+        The transcribed fit (the protocol of :func:`profile_likelihood`).
+    w0 : numpy.ndarray
+        The warm start of the unknowns.
+    theta : numpy.ndarray
+        The parameters [theta scale] the cold start simulates from, shape ``(problem.n_theta,)``.
+    lam_x, lam_g : numpy.ndarray
+        Multipliers of the bounds and the constraints from an earlier solution.
+    lbx, ubx : numpy.ndarray, optional
+        Bounds of the unknowns (default the problem's).
+
+    Returns
+    -------
+    sol : dict
+        The last solve's solution.
+    w : numpy.ndarray
+        Its unknowns.
+    status : str
+        Its IPOPT status: in :data:`SOLVED` if either start solved.
+    """
+    sol, w, status, _ = problem.solve(w0, lbx, ubx, lam_x, lam_g)
+    if status not in SOLVED:
+        sol, w, status, _ = problem.solve(problem.w0_builder(theta), lbx, ubx)
+    return sol, w, status
 
 
 def profile_likelihood(
@@ -119,14 +154,12 @@ def profile_likelihood(
         lbx[j] = ubx[j] = value
         w0 = w_prev.copy()
         w0[j] = value
-        s, w_new, status, _ = problem.solve(w0, lbx, ubx, lam_x, lam_g)
-        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-            # a cold start from a forward simulation at this value before giving up on the side
-            w0 = problem.w0_builder(np.where(np.arange(problem.n_theta) == j, value, w_prev[: problem.n_theta]))
-            s, w_new, status, _ = problem.solve(w0, lbx, ubx)
-            if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-                log.info("profile of %s: no solution at %g (%s); side ends", name, value, status)
-                return None
+        # a cold start from a forward simulation at this value before giving up on the side
+        theta = np.where(np.arange(problem.n_theta) == j, value, w_prev[: problem.n_theta])
+        s, w_new, status = solve_warm_then_cold(problem, w0, theta, lam_x, lam_g, lbx, ubx)
+        if status not in SOLVED:
+            log.info("profile of %s: no solution at %g (%s); side ends", name, value, status)
+            return None
         mf, pr = (np.asarray(v).ravel() for v in problem.objective_parts(w_new))
         delta = float(mf[0] + np.sum(pr) - pr[j]) - base
         pinned = tuple(

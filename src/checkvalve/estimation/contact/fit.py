@@ -29,7 +29,7 @@ from checkvalve.estimation.contact.settings import (
     value_of,
 )
 from checkvalve.estimation.contact.transcription import build_problem, covariance, seating_key
-from checkvalve.estimation.profile import profile_likelihood
+from checkvalve.estimation.profile import SOLVED, profile_likelihood, solve_warm_then_cold
 from checkvalve.parameters import ParameterSet
 from checkvalve.uncertainty.gum import welch_satterthwaite
 from checkvalve.uncertainty.random_effects import between_variance
@@ -44,7 +44,6 @@ _AT_BOUND = 0.01  # theta units (decades, um, us): this close to its search boun
 #: a reduced chi-square above this says the model cannot describe the data (a fit of the right model to data
 #: with the noise it states stays near 1; the shipped traces give 1.0 +- 0.15)
 MAX_CHI2_REDUCED = 100.0
-_SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def fit_contact(
@@ -240,12 +239,9 @@ def fit_contact(
         if "offset" in free:
             w_start[free.index("offset")] *= rescale
         lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
-        _, w_moved, st, _ = moved.solve(w_start, None, None, *lam)
-        if st not in _SOLVED:  # a cold start before giving up
-            try:
-                _, w_moved, _, _ = _solved(moved, moved.w0_builder(w_opt[: len(free)]))
-            except EstimationError as exc:
-                raise EstimationError(f"the refit with the positions times {rescale:g}: {exc}") from None
+        _, w_moved, st = solve_warm_then_cold(moved, w_start, w_opt[: len(free)], *lam)
+        if st not in SOLVED:
+            raise EstimationError(f"IPOPT did not solve the refit with the positions times {rescale:g}: {st}")
         rescaled = {n: value_of(n, w_moved[j]) for j, n in enumerate(free)}
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -298,7 +294,7 @@ def _solved(problem, w0: np.ndarray, before: int = 0):
     """IPOPT from ``w0``: ``(sol, w, status, iterations)``; an :class:`EstimationError` if it does not solve
     (``before``: the iterations of earlier solves of the same fit, for the message)."""
     sol, w, status, iters = problem.solve(w0)
-    if status not in _SOLVED:
+    if status not in SOLVED:
         raise EstimationError(f"IPOPT did not solve the contact fit: {status} after {before + iters} iterations")
     return sol, w, status, iters
 
