@@ -400,11 +400,25 @@ def build_problem(
         "ipopt.mu_init": 1e-2,
     } | {f"ipopt.{name}": value for name, value in settings.ipopt_options}
 
+    # the derivatives IPOPT evaluates, built once for both solvers (building them is most of an nlpsol's
+    # cost); the Hessian of the Lagrangian f + lam_g' g, upper triangle, as nlpsol's hess_lag expects
+    @functools.cache
+    def derivatives() -> dict[str, ca.Function]:
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", G.size1())
+        hess = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, G), w)[0])
+        return {
+            "grad_f": ca.Function("grad_f", [w, params], [f, ca.gradient(f, w)], ["x", "p"], ["f", "grad_f_x"]),
+            "jac_g": ca.Function("jac_g", [w, params], [G, ca.jacobian(G, w)], ["x", "p"], ["g", "jac_g_x"]),
+            "hess_lag": ca.Function(
+                "hess_lag", [w, params, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]
+            ),
+        }
+
     # both built at their first use (a design never solves; a fit without profiles never warm-starts)
     @functools.cache
     def solver() -> ca.Function:
         try:
-            return ca.nlpsol("contact", "ipopt", nlp, opts)
+            return ca.nlpsol("contact", "ipopt", nlp, opts | derivatives())
         except RuntimeError as exc:  # an option IPOPT does not know or a value it refuses (ipopt_options)
             if not any(m in str(exc) for m in ("No such IPOPT option", "Invalid options were detected by Ipopt")):
                 raise
@@ -420,7 +434,7 @@ def build_problem(
     def warm_solver() -> ca.Function:
         solver()  # the options checked first
         warm = {"ipopt.max_iter": settings.warm_max_iter, "ipopt.mu_init": settings.warm_mu_init}
-        return ca.nlpsol("contact_warm", "ipopt", nlp, opts | warm)
+        return ca.nlpsol("contact_warm", "ipopt", nlp, opts | warm | derivatives())
 
     lo = np.array([theta_of(n, settings.bounds_of(n)[0]) for n in free])
     hi = np.array([theta_of(n, settings.bounds_of(n)[1]) for n in free])
