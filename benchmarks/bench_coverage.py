@@ -28,11 +28,13 @@ of ``z`` with the band n standard normal values give the latter (``WIDE``: the i
   with ``--seating UM`` each window's seating off by its own load-proportional error of that sd, drawn with
   seed ``[seed, 1]``), fitted with k_seat and c_seat free as ``calibrate contact`` fits (the seating
   repeatability estimated from the windows' scatter); Wald intervals in ``ln`` with Student's t at the
-  estimate's degrees of freedom (and profile intervals with ``--profiles``).
+  estimate's degrees of freedom (and with ``--profiles`` the profile intervals, and the Wald intervals of
+  the fits whose profile interval is two-sided: the report carries only those into the pump). The fits run
+  on ``--workers`` (2) processes.
 
 Run: ``python benchmarks/bench_coverage.py [--only cd|prediction|routes|contact] [--quick] [--benches N]
-[--first-seed S] [--profiles] [--revolutions N] [--seating UM] [--write PATH]``. ``--quick`` (what CI
-runs): 40 benches for ``cd``, 12 for ``prediction``, no routes or contact; the defaults: 400, 60, 100 draws
+[--first-seed S] [--profiles] [--revolutions N] [--seating UM] [--workers N] [--write PATH]``. ``--quick``
+(what CI runs): 40 benches for ``cd``, 12 for ``prediction``, no routes or contact; the defaults: 400, 60, 100 draws
 and 50 seeds per case.
 
 ``--write PATH`` also writes each coverage study's numbers (per quantity: n, covered, coverage, its
@@ -46,12 +48,13 @@ compares spreads, not coverages, and writes nothing.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import shlex
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -124,10 +127,10 @@ def coverage_line(q: CoverageQuantity) -> str:
     """One printed line of a quantity (:func:`coverage_stats`): coverage, its Clopper-Pearson 95 % interval, the
     band around 95 % and its verdict, mean and sd of z with the sd's band and verdict."""
     if q.coverage is None:
-        return f"  {q.name:24s} {q.n} experiment(s) counted: no coverage to show"
+        return f"  {q.name:36s} {q.n} experiment(s) counted: no coverage to show"
     (ci_lo, ci_hi), (lo, hi) = q.coverage_ci95, q.band
     line = (
-        f"  {q.name:24s} coverage {q.coverage:6.1%} [{ci_lo:5.1%}, {ci_hi:5.1%}]  band [{lo:5.1%}, {hi:5.1%}] "
+        f"  {q.name:36s} coverage {q.coverage:6.1%} [{ci_lo:5.1%}, {ci_hi:5.1%}]  band [{lo:5.1%}, {hi:5.1%}] "
         f"{q.verdict:4s}"
     )
     if q.z_sd is None:
@@ -407,103 +410,135 @@ def routes(draws: int, first_seed: int) -> None:
 
 #: the seat values of the contact study, as multiples of Table 1's (several seats, as the issue asks)
 SEAT_FACTORS = (0.5, 1.0, 2.0)
+#: the contact study's free parameters
+CONTACT_FREE = ("k_seat", "c_seat")
+
+
+@functools.cache
+def _contact_case(valve: str, factor: float, revolutions: int):
+    """A contact case's parameter set, its true seat values and its clean SYNTHETIC traces (one revolution
+    more than fitted: the fit keeps the complete ones), computed once per process."""
+    from checkvalve.parameters import load_condition, load_parameters, with_values
+    from checkvalve.simulation import PumpSimulator
+
+    base, condition = load_parameters(), load_condition("baseline")
+    keys = {n: f"valve.{valve}.{n}" for n in CONTACT_FREE}
+    flat = base.flat()
+    pset = with_values(base, {k: flat[k] * factor for k in keys.values()}, "coverage study")
+    truth = {n: pset.flat()[k] for n, k in keys.items()}
+    sim = PumpSimulator(pset)
+    ss = sim.steady_state(condition)
+    return pset, truth, sim.traces(condition, ss.periodic.z0, revolutions + 1, vo_area=ss.periodic.vo_area)
+
+
+def _contact_fit(valve: str, factor: float, seed: int, revolutions: int, seating: float, profiles: bool):
+    """One experiment of the contact study: ``seed``'s noise on the case's clean traces, fitted.
+
+    Returns
+    -------
+    dict or None
+        Per free parameter ``(z, Wald interval held the truth, profile interval held it, identifiability,
+        standard error set by the prior)``, and the fit's wall time [s] under ``"time"``; None if the fit
+        failed.
+    """
+    from bench_contact import with_noise
+    from checkvalve.estimation import contact as cf
+    from checkvalve.estimation.contact.experiment import with_seating_errors
+
+    pset, truth, clean = _contact_case(valve, factor, revolutions)
+    settings = cf.ContactSettings()
+    noisy = with_noise(clean, seed)  # 3 um on positions, 3 kPa on each pressure
+    t0 = time.perf_counter()
+    try:
+        e = cf.prepare_experiment(noisy, valve, pset, settings, f"seed {seed}")
+        errors = np.random.default_rng([seed, 1]).normal(0.0, seating * 1e-6, len(e.windows))
+        e = with_seating_errors(e, pset, valve, errors)
+        fit = cf.fit_contact([e], pset, valve, CONTACT_FREE, settings, profiles=profiles)
+    except Exception:  # noqa: BLE001 - counted: a failed fit is a finding of the study
+        return None
+    out = {"time": time.perf_counter() - t0}
+    for n in CONTACT_FREE:
+        p = fit.estimate(n)
+        z = (np.log(p.value) - np.log(truth[n])) / (p.stderr / p.value)
+        lo, hi = p.ci95_profile  # None: the profile never crosses, unbounded on that side
+        out[n] = (
+            z,
+            abs(z) <= stats.t.ppf(0.975, p.dof or np.inf),  # dof None: infinite
+            (lo is None or lo <= truth[n]) and (hi is None or truth[n] <= hi),
+            p.identifiability,
+            p.stderr / p.value > 0.5 * settings.prior_decades * np.log(10.0),
+        )
+    return out
 
 
 def contact(
-    seeds: int, first_seed: int, profiles: bool = False, revolutions: int = 2, seating: float = 0.0
+    seeds: int, first_seed: int, profiles: bool = False, revolutions: int = 2, seating: float = 0.0, workers: int = 2
 ) -> CoverageStudy:
     """The ``contact`` study: per valve and seat value, noise seeds of ``revolutions`` SYNTHETIC complete
     revolutions at baseline (Table 1 otherwise, 3 um on positions and 3 kPa on each pressure, white; with
     ``seating`` [um], each window's seating off by its own load-proportional error of that sd), fitted as
     ``calibrate contact`` fits with k_seat and c_seat free; Wald intervals in ``ln`` (the fit's coordinates,
     Student's t with the estimate's degrees of freedom), and with ``profiles`` the profile-likelihood
-    intervals too."""
-    from bench_contact import with_noise
+    intervals too, and the Wald intervals of the fits whose profile interval is two-sided (``identifiable``:
+    those the report carries into the pump). The fits run on ``workers`` processes."""
     from checkvalve.estimation import contact as cf
-    from checkvalve.estimation.contact.experiment import with_seating_errors
-    from checkvalve.parameters import load_condition, load_parameters, with_values
-    from checkvalve.simulation import PumpSimulator
 
-    base, condition = load_parameters(), load_condition("baseline")
-    free = ("k_seat", "c_seat")
     settings = cf.ContactSettings()
     summary = (
         f"contact: {seeds} noise seeds ({first_seed}-{first_seed + seeds - 1}) per valve and seat (k_seat and c_seat "
         f"x {', '.join(f'{f:g}' for f in SEAT_FACTORS)} of Table 1), {revolutions} SYNTHETIC revolution(s) at "
-        f"{condition.name}, 3 um / 3 kPa noise, seating errors of {seating:g} um sd per window; k_seat, c_seat "
+        f"baseline, 3 um / 3 kPa noise, seating errors of {seating:g} um sd per window; k_seat, c_seat "
         f"free; Wald 95 % in ln{', and profile' if profiles else ''}"
     )
     print(summary)
     started = time.perf_counter()
+    cases = [(valve, factor) for valve in ("inlet", "delivery") for factor in SEAT_FACTORS]
+    seed_range = range(first_seed, first_seed + seeds)
+    runs = [(v, f, seed, revolutions, seating, profiles) for v, f in cases for seed in seed_range]
+    with ProcessPoolExecutor(workers) as pool:  # every case's fits in one pool: no core idles between cases
+        fits = list(pool.map(_contact_fit, *zip(*runs, strict=True)))
     quantities, notes = [], []
-    for valve in ("inlet", "delivery"):
-        for factor in SEAT_FACTORS:
-            keys = {n: f"valve.{valve}.{n}" for n in free}
-            flat = base.flat()
-            pset = with_values(base, {k: flat[k] * factor for k in keys.values()}, "coverage study")
-            truth = {n: pset.flat()[k] for n, k in keys.items()}
-            sim = PumpSimulator(pset)
-            ss = sim.steady_state(condition)
-            # one revolution more than fitted: the fit keeps the complete ones
-            clean = sim.traces(condition, ss.periodic.z0, revolutions + 1, vo_area=ss.periodic.vo_area)
-            t0 = time.perf_counter()
-            wald = {n: [] for n in free}
-            profile = {n: [] for n in free}
-            z = {n: [] for n in free}
-            prior_led = dict.fromkeys(free, 0)  # fits whose error is the prior's, not the data's
-            failed = 0
-            for seed in range(first_seed, first_seed + seeds):
-                noisy = with_noise(clean, seed)  # 3 um on positions, 3 kPa on each pressure
-                try:
-                    e = cf.prepare_experiment(noisy, valve, pset, settings, f"seed {seed}")
-                    errors = np.random.default_rng([seed, 1]).normal(0.0, seating * 1e-6, len(e.windows))
-                    e = with_seating_errors(e, pset, valve, errors)
-                    fit = cf.fit_contact([e], pset, valve, free, settings, profiles=profiles)
-                except Exception:  # noqa: BLE001 - counted: a failed fit is a finding of the study
-                    failed += 1
-                    continue
-                for n in free:
-                    p = fit.estimate(n)
-                    zn = (np.log(p.value) - np.log(truth[n])) / (p.stderr / p.value)
-                    z[n].append(zn)
-                    wald[n].append(abs(zn) <= stats.t.ppf(0.975, p.dof or np.inf))  # None: infinite
-                    prior_led[n] += p.stderr / p.value > 0.5 * settings.prior_decades * np.log(10.0)
-                    lo, hi = p.ci95_profile  # None: the profile never crosses, unbounded on that side
-                    profile[n].append((lo is None or lo <= truth[n]) and (hi is None or truth[n] <= hi))
-            elapsed = time.perf_counter() - t0
-            led = ", ".join(f"ln {n} in {k}" for n, k in prior_led.items() if k)
-            notes.append(
-                f"{valve} seat x {factor:g}: {seeds - failed} fits, {failed} failed, {elapsed / seeds:.1f} s per fit"
-                + (
-                    f"; the prior (its centre the truth) sets the standard error, above half its "
-                    f"{settings.prior_decades:g} decades, so z says nothing there: {led}"
-                    if led
-                    else ""
-                )
+    for i, (valve, factor) in enumerate(cases):
+        done = [f for f in fits[i * seeds : (i + 1) * seeds] if f is not None]
+        failed = seeds - len(done)
+        led = ", ".join(f"ln {n} in {k}" for n in CONTACT_FREE if (k := sum(f[n][4] for f in done)))
+        per_fit = np.mean([f["time"] for f in done]) if done else math.nan
+        notes.append(
+            f"{valve} seat x {factor:g}: {len(done)} fits, {failed} failed, {per_fit:.1f} s per fit"
+            + (
+                f"; the prior (its centre the truth) sets the standard error, above half its "
+                f"{settings.prior_decades:g} decades, so z says nothing there: {led}"
+                if led
+                else ""
             )
-            print(f"  {notes[-1]}")
-            case = f"{valve} seat x {factor:g}"
-            for n in free:
-                labels = {
-                    "valve": valve,
-                    "parameter": n,
-                    "seat_factor": f"{factor:g}",
-                    "revolutions": f"{revolutions}",
-                    "seating_um": f"{seating:g}",
-                }
-                intervals = {"Wald": (wald[n], z[n])} | ({"profile": (profile[n], None)} if profiles else {})
-                for kind, (held, zs) in intervals.items():
-                    q = coverage_stats(
-                        f"{case}: ln {n} ({kind})" if kind == "Wald" else f"{case}: {n} ({kind})",
-                        np.array(held, dtype=bool),
-                        None if zs is None else np.array(zs),
-                        failed,
-                        labels | {"interval": kind},
-                    )
-                    quantities.append(q)
-                    print(coverage_line(replace(q, name=q.name.removeprefix(f"{case}: "))))
+        )
+        print(f"  {notes[-1]}")
+        case = f"{valve} seat x {factor:g}"
+        for n in CONTACT_FREE:
+            labels = {
+                "valve": valve,
+                "parameter": n,
+                "seat_factor": f"{factor:g}",
+                "revolutions": f"{revolutions}",
+                "seating_um": f"{seating:g}",
+            }
+            z, wald, profile, verdict = (np.array([f[n][k] for f in done]) for k in range(4))
+            two_sided = verdict == "identifiable"
+            intervals = {f"ln {n} (Wald)": (wald, z)}
+            if profiles:
+                intervals[f"{n} (profile)"] = (profile, None)
+                # the fits whose estimate the report propagates: the Wald interval there is the pump's
+                intervals[f"ln {n} (Wald, profile two-sided)"] = (wald[two_sided], z[two_sided])
+            for name, (held, zs) in intervals.items():
+                kind = name[name.index("(") + 1 : -1]
+                left = failed + (int(np.sum(~two_sided)) if "two-sided" in kind else 0)
+                q = coverage_stats(f"{case}: {name}", held.astype(bool), zs, left, labels | {"interval": kind})
+                quantities.append(q)
+                print(coverage_line(replace(q, name=name)))
     estimator = "the contact fit (calibrate contact, k_seat and c_seat free): Wald intervals in ln" + (
-        " and profile-likelihood intervals" if profiles else ""
+        " and profile-likelihood intervals, and the Wald intervals of the fits whose profile interval is two-sided"
+        if profiles
+        else ""
     )
     elapsed = time.perf_counter() - started
     return _study("contact", estimator, seeds, first_seed, elapsed, summary, quantities, notes)
@@ -530,6 +565,7 @@ def main(argv=None) -> None:
     ap.add_argument(
         "--seating", type=float, default=0.0, metavar="UM", help="contact: seating errors per window, sd [um]"
     )
+    ap.add_argument("--workers", type=int, default=2, help="contact: processes that fit (default 2)")
     ap.add_argument(
         "--write",
         type=Path,
@@ -546,7 +582,7 @@ def main(argv=None) -> None:
         if args.only not in (None, name) or not n:
             continue
         result = (
-            study(n, args.first_seed, args.profiles, args.revolutions, args.seating)
+            study(n, args.first_seed, args.profiles, args.revolutions, args.seating, args.workers)
             if name == "contact"
             else study(n, args.first_seed)
         )
