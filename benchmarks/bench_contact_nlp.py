@@ -1,18 +1,21 @@
-"""One NLP per contact fit: the null-space covariance and the warm-started scale-factor refit, each against
-what it replaced, on the shipped fits.
+"""One NLP per contact fit: the null-space covariance and the scale-factor sensitivity, each against what it
+replaced, on the shipped fits.
 
 For each valve, in the same run and process, on the shipped SYNTHETIC traces (``datasets/lts_*.h5``, made by
 ``datasets/generate_lts_traces.py``, seed in its header; positions through the shipped LTS geometry), all four
 contact parameters free, no profiles:
 
-- **covariance** at the fit's optimum: :func:`checkvalve.estimation.contact.transcription.covariance` (the
-  reduced Hessian on the unknowns the constraints leave free) against the parameter block of the inverse of
-  the whole KKT matrix by SuperLU (what it replaced); the wall time of each and the largest difference of a
-  covariance entry over the product of the two standard deviations;
-- **scale-factor refit**: the extra time of ``fit_contact(..., rescale=1.01)`` over the same fit without it
-  (the NLP configured with the positions times 1.01 and warm-started from the optimum) against a whole new
-  fit on positions scaled by 1.01, started at the estimates (new NLP, seating term estimated again: what
-  ``calibrate contact`` ran before); the ``d ln p / d ln s`` of the seat parameters from each.
+- **covariance** at the optimum of the fit's NLP with the seating term at its assumed sigma:
+  :func:`checkvalve.estimation.contact.transcription.covariance` (the reduced Hessian on the unknowns the
+  constraints leave free) against the parameter block of the inverse of the whole KKT matrix by SuperLU
+  (what it replaced); the wall time of each and the largest difference of a covariance entry over the
+  product of the two standard deviations;
+- **scale-factor sensitivity** at the optimum of that NLP: by the implicit function theorem
+  (:func:`~checkvalve.estimation.contact.transcription.scale_sensitivity`, what ``fit_contact(...,
+  scale_sensitivity=True)`` gives) against the refit of the same NLP configured with the positions times
+  1.01, warm-started from the optimum (what it replaced), and a whole new fit on positions scaled by 1.01,
+  started at the estimates (new NLP, seating term estimated again: what ``calibrate contact`` ran first);
+  the wall time and the ``d ln p / d ln s`` of the seat parameters from each.
 
 Run: ``python benchmarks/bench_contact_nlp.py [--valves delivery inlet]``.
 """
@@ -30,8 +33,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from checkvalve.estimation.contact import ContactSettings, fit_contact, prepare_experiments
-from checkvalve.estimation.contact.settings import theta_of
-from checkvalve.estimation.contact.transcription import build_problem, covariance
+from checkvalve.estimation.contact.settings import theta_of, value_of
+from checkvalve.estimation.contact.transcription import build_problem, covariance, scale_sensitivity
+from checkvalve.estimation.profile import solve_warm_then_cold
 from checkvalve.io.traces import read_traces
 from checkvalve.parameters import load_parameters
 
@@ -65,33 +69,38 @@ def main() -> None:
     lts = REPO / "datasets" / "lts_geometry.toml"
     print(
         f"{'valve':9s}{'cov new [s]':>12s}{'KKT [s]':>9s}{'ratio':>7s}{'max diff':>10s}"
-        f"{'refit new [s]':>15s}{'whole [s]':>11s}{'ratio':>7s}   d ln p / d ln s new | whole (k_seat, c_seat)"
+        f"{'sens [s]':>10s}{'warm [s]':>10s}{'whole [s]':>11s}   d ln p / d ln s sens | warm | whole (k_seat, c_seat)"
     )
     for valve in args.valves:
         exps = prepare_experiments([(read_traces(p), str(p)) for p in TRACES], valve, pset, settings, lts)
-        plain, t_plain = timed(fit_contact, exps, pset, valve, FREE, settings, profiles=False)
-        warm, t_warm = timed(fit_contact, exps, pset, valve, FREE, settings, profiles=False, rescale=STEP)
+        plain = fit_contact(exps, pset, valve, FREE, settings, profiles=False)
         start = {p.name: p.value for p in plain.parameters}
+        # one NLP (the seating term at its assumed sigma) and its optimum: the sensitivity by the implicit
+        # function theorem, and the refit it replaced (at scale 1.01, warm-started there; cold if that fails)
+        problem = build_problem(exps, pset, valve, FREE, settings)
+        sol, w, _, _ = problem.solve(problem.w0_builder(np.array([theta_of(n, start[n]) for n in FREE])))
+        d, t_sens = timed(scale_sensitivity, problem, w, np.asarray(sol["lam_g"]).ravel())
+        w_start = w * np.where(np.arange(w.size) < len(FREE), 1.0, STEP)  # states and seating errors scaled
+        lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
+        (_, w_warm, _), t_warm = timed(solve_warm_then_cold, problem.configured(scale=STEP), w_start, w[:4], *lam)
         scaled = [replace(e, position=e.position * STEP, sigma_x=e.sigma_x * STEP) for e in exps]
         whole, t_whole = timed(fit_contact, scaled, pset, valve, FREE, settings, start=start, profiles=False)
         sens = {
             n: (
-                math.log(warm.rescaled[n] / plain.estimate(n).value) / math.log(STEP),
+                d[j] * math.log(10.0),
+                math.log(value_of(n, w_warm[j]) / value_of(n, w[j])) / math.log(STEP),
                 math.log(whole.estimate(n).value / plain.estimate(n).value) / math.log(STEP),
             )
-            for n in ("k_seat", "c_seat")
+            for j, n in enumerate(("k_seat", "c_seat"))
         }
-        # the covariance at the optimum of the same NLP as the fit's (the seating term at its assumed sigma)
-        problem = build_problem(exps, pset, valve, FREE, settings)
-        _, w, _, _ = problem.solve(problem.w0_builder(np.array([theta_of(n, start[n]) for n in FREE])))
+        # the covariance at that optimum
         new, t_new = timed(covariance, problem, w)
         old, t_old = timed(kkt_covariance, problem, w)
         sd = np.sqrt(np.diag(old))
         diff = float(np.max(np.abs(new - old) / np.outer(sd, sd)))
-        t_refit = t_warm - t_plain
         print(
-            f"{valve:9s}{t_new:12.2f}{t_old:9.2f}{t_new / t_old:7.2f}{diff:10.1e}{t_refit:15.1f}{t_whole:11.1f}"
-            f"{t_refit / t_whole:7.2f}   " + ", ".join(f"{a:.4f} | {b:.4f}" for a, b in sens.values())
+            f"{valve:9s}{t_new:12.2f}{t_old:9.2f}{t_new / t_old:7.2f}{diff:10.1e}{t_sens:10.2f}{t_warm:10.1f}"
+            f"{t_whole:11.1f}   " + ", ".join(" | ".join(f"{x:.4f}" for x in v) for v in sens.values())
         )
 
 

@@ -294,7 +294,7 @@ def calibrate_contact(
         settings,
         profiles=profiles,
         progress=progress,
-        rescale=1 + _SCALE_STEP if u_scale is not None else None,
+        scale_sensitivity=u_scale is not None,
     )
     stamp = _stamp()
     sensitivity = _scale_factor_sensitivity(result, u_scale) if u_scale is not None else None
@@ -331,29 +331,20 @@ def calibrate_contact(
     return CalibrationRun(result=result, out_dir=out, files=tuple(files))
 
 
-_SCALE_STEP = 0.01  # relative change of the positions for the scale-factor sensitivity
-
-
 def _scale_factor_sensitivity(result, u_scale: float) -> res.ScaleFactorSensitivity:
     """How the fitted contact parameters move with the LTS scale factor (Eq. 41 scales every position).
 
-    ``result.rescaled`` holds the fit repeated on positions scaled by ``1 + _SCALE_STEP`` (no profiles,
-    warm-started at the optimum: :func:`~checkvalve.estimation.contact.fit_contact` with ``rescale``);
-    ``d ln p / d ln s`` per parameter (``d p / d ln s`` [SI] for the linear ones, offset and delay), and
-    the standard error with the scale factor's uncertainty ``u_scale`` (relative) added in quadrature.
+    ``result.scale_sensitivity`` holds ``d ln p / d ln s`` per parameter (``d p / d ln s`` [SI] for the
+    linear ones, offset and delay) at the optimum (:func:`~checkvalve.estimation.contact.fit_contact` with
+    ``scale_sensitivity``); the standard error with the scale factor's uncertainty ``u_scale`` (relative)
+    added in quadrature.
     """
     from checkvalve.estimation.contact import FREE_PARAMETERS
 
-    dlns = math.log1p(_SCALE_STEP)
-    sens, total = {}, {}
+    sens, total = dict(result.scale_sensitivity), {}
     for p in result.parameters:
-        q = result.rescaled[p.name]
-        if FREE_PARAMETERS[p.name].scale == "log":
-            sens[p.name] = math.log(q / p.value) / dlns
-            total[p.name] = math.hypot(p.stderr, p.value * sens[p.name] * u_scale)
-        else:
-            sens[p.name] = (q - p.value) / dlns
-            total[p.name] = math.hypot(p.stderr, sens[p.name] * u_scale)
+        scale = p.value if FREE_PARAMETERS[p.name].scale == "log" else 1.0
+        total[p.name] = math.hypot(p.stderr, scale * sens[p.name] * u_scale)
     return res.ScaleFactorSensitivity(u_scale, sens, "d ln p / d ln s (offset, delay: d p / d ln s in SI)", total)
 
 

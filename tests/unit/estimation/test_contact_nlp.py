@@ -1,7 +1,7 @@
-"""The contact fit's one NLP: its configurations, the null-space covariance, the rescaled refit.
+"""The contact fit's one NLP: its configurations, the null-space covariance, the scale-factor sensitivity.
 
 Each is checked against what it stands for: the KKT matrix inverted whole, the NLP built without the
-term, a whole fit on rescaled positions. SYNTHETIC traces from the packaged model (tests/unit/estimation/
+term, the derivative of whole fits on rescaled positions. SYNTHETIC traces from the packaged model (tests/unit/estimation/
 test_contact.py ``synthetic``; the seeds below).
 """
 
@@ -79,21 +79,43 @@ def test_a_seating_term_held_at_zero_fits_as_the_nlp_built_without_it(scattered,
         build_problem([scattered], pset, "delivery", FREE, settings, {"seat": 2e-6}).configured({"stop": 1e-6})
 
 
-def test_the_rescaled_estimates_are_a_whole_fit_to_rescaled_positions(simulator, pset):
-    """One revolution (noise 3 um / 3 kPa, seed 5), the seating term assumed (2 um): the rescaled NLP is the
-    fit to positions x 1.01 with their noise and the seating sigma x 1.01."""
+def test_the_scale_sensitivity_is_the_derivative_of_the_optimum_with_the_positions_scale(simulator, pset):
+    """One revolution (noise 3 um / 3 kPa, seed 5), the seating term assumed (2 um), the offset free too: the
+    implicit-function derivative d ln p / d ln s is the central difference of the same NLP re-solved at
+    scale 1 +- h (to 1e-3 of its difference from what a pure rescaling gives: -1 for k and c, a deflection
+    measured s times larger for the same force, and the offset itself), and, to 1e-4, that of whole fits
+    to positions, noise and seating sigma x (1 +- h), which also redo the seating errors' load shapes."""
     settings = ContactSettings(seating_estimate=False)
     e = prepare_experiment(synthetic(simulator, noise_x=3e-6, noise_p=3e3, seed=5), "delivery", pset, settings, "1")
-    free = ("k_seat", "c_seat")
-    r = fit_contact([e], pset, "delivery", free, settings, profiles=False, rescale=1.01)
-    scaled = replace(e, position=e.position * 1.01, sigma_x=e.sigma_x * 1.01)
-    whole = fit_contact(
-        [scaled], pset, "delivery", free, replace(settings, seating_sigma=settings.seating_sigma * 1.01), profiles=False
-    )
-    for name in free:
-        moved, plain = r.rescaled[name], r.estimate(name)
-        assert moved == pytest.approx(whole.estimate(name).value, abs=1e-3 * plain.stderr)
-        assert abs(moved - plain.value) > 0.1 * plain.stderr  # a real move: the check above can fail
+    free = ("k_seat", "c_seat", "offset")
+    r = fit_contact([e], pset, "delivery", free, settings, profiles=False, scale_sensitivity=True)
+    units = np.array([np.log(10.0), np.log(10.0), 1e-6])  # d ln p per decade; m per um
+    problem = build_problem([e], pset, "delivery", free, settings)
+    _, w, status, _ = problem.solve(problem.w0_builder(problem.theta_prior))
+    h = 1e-3
+    ends = []
+    for s in (1.0 - h, 1.0 + h):
+        start = w.copy()
+        start[2:] *= s  # the offset, the states and the seating errors in the scaled frame
+        _, w_s, status_s, _ = problem.configured(scale=s).solve(start)
+        assert status == status_s == "Solve_Succeeded"
+        ends.append(w_s[:3])
+    fd = (ends[1] - ends[0]) / (np.log1p(h) - np.log1p(-h)) * units
+    sens = np.array([r.scale_sensitivity[n] for n in free])
+    trivial = np.array([-1.0, -1.0, r.estimate("offset").value])
+    for k in range(3):
+        assert abs(sens[k] - fd[k]) <= 1e-3 * abs(fd[k] - trivial[k]), free[k]
+    h = 1e-2
+    whole = []
+    for s in (1.0 - h, 1.0 + h):
+        moved = replace(e, position=e.position * s, sigma_x=e.sigma_x * s)
+        again = replace(settings, seating_sigma=settings.seating_sigma * s)
+        whole.append(fit_contact([moved], pset, "delivery", free, again, profiles=False))
+    for k, name in enumerate(free[:2]):
+        lo, hi = (f.estimate(name).value for f in whole)
+        assert sens[k] == pytest.approx(np.log(hi / lo) / (np.log1p(h) - np.log1p(-h)), abs=1e-4), name
+    without = fit_contact([e], pset, "delivery", free, settings, profiles=False)
+    assert without.scale_sensitivity is None and without.estimate("k_seat").value == r.estimate("k_seat").value
 
 
 def test_a_parameter_with_equal_search_bounds_keeps_its_covariance(scattered, pset):

@@ -24,12 +24,14 @@ from checkvalve.estimation.contact.result import (
 from checkvalve.estimation.contact.settings import (
     DEFAULT_FREE,
     FREE_PARAMETERS,
+    LINEAR_UNIT,
     ContactSettings,
     theta_of,
     value_of,
 )
 from checkvalve.estimation.contact.transcription import build_problem, covariance, seating_key
-from checkvalve.estimation.profile import SOLVED, profile_likelihood, solve_warm_then_cold
+from checkvalve.estimation.contact.transcription import scale_sensitivity as scale_sensitivity_of
+from checkvalve.estimation.profile import SOLVED, profile_likelihood
 from checkvalve.parameters import ParameterSet
 from checkvalve.uncertainty.gum import welch_satterthwaite
 from checkvalve.uncertainty.random_effects import between_variance
@@ -55,7 +57,7 @@ def fit_contact(
     start: dict[str, float] | None = None,
     profiles: bool = True,
     progress: Callable[[str], None] | None = None,
-    rescale: float | None = None,
+    scale_sensitivity: bool = False,
 ) -> ContactFit:
     """Fit the free parameters of one valve to one or more prepared experiments (package docstring).
 
@@ -84,11 +86,12 @@ def fit_contact(
         standard errors only, verdict ``not_profiled``.
     progress : callable or None, optional
         ``progress(message)`` for each profile point and restart.
-    rescale : float or None, optional
-        Also refit with every measured position (its noise, the seating sigmas) times ``rescale``, warm-started
-        from the optimum on the same NLP (a cold start if that does not converge): the estimates of a scale
-        factor changed by that ratio (Eq. 41), in the result's ``rescaled``; not counted in its wall time
-        and iterations. None: no such refit.
+    scale_sensitivity : bool, optional
+        Also give how the estimates move with the LTS scale factor (Eq. 41 scales every measured position,
+        its noise and the seating sigmas): ``d ln p / d ln s`` (offset, delay: ``d p / d ln s`` [SI]) at the
+        optimum, from the implicit function theorem on the same NLP
+        (:func:`~checkvalve.estimation.contact.transcription.scale_sensitivity`; a parameter at its search
+        bound stays there, 0), in the result's ``scale_sensitivity``.
 
     Returns
     -------
@@ -96,7 +99,7 @@ def fit_contact(
         Per free parameter its estimate [SI], standard error, profile interval and verdict; the
         correlation matrix and the pairs beyond 0.95; the RMS residual [m], the reduced chi-square,
         IPOPT's status and iterations, the samples and windows fitted, the wall time, the model's
-        positions per file (NaN outside the windows), the settings, and the ``rescaled`` estimates.
+        positions per file (NaN outside the windows), the settings, and the ``scale_sensitivity``.
 
     Raises
     ------
@@ -228,21 +231,16 @@ def fit_contact(
             progress(f"a profile point lowers the objective by {f_opt - better[0]:.3g}: refitting from it")
         sol, w_opt, status, more = _solved(problem, better[1], iters)
         iters += more
+    sensitivity = None
+    if scale_sensitivity:
+        # a parameter at its search bound stays there; d ln p = ln(10) d theta (decades), d p = 1e-6 d theta
+        at = [j for j in range(len(free)) if min(w_opt[j] - problem.lbx[j], problem.ubx[j] - w_opt[j]) < _AT_BOUND]
+        d = scale_sensitivity_of(problem, w_opt, np.asarray(sol["lam_g"]).ravel(), at)
+        sensitivity = {
+            n: float(d[j] * (math.log(10.0) if FREE_PARAMETERS[n].scale == "log" else LINEAR_UNIT))
+            for j, n in enumerate(free)
+        }
     wall_time = time.perf_counter() - t_start
-    rescaled = None
-    if rescale is not None:
-        if progress is not None:
-            progress(f"refitting with every position times {rescale:g} (the scale factor's sensitivity)")
-        moved = problem.configured(scale=rescale)
-        w_start = w_opt.copy()
-        w_start[len(free) :] *= rescale  # states and seating errors in the scaled frame
-        if "offset" in free:
-            w_start[free.index("offset")] *= rescale
-        lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
-        _, w_moved, st = solve_warm_then_cold(moved, w_start, w_opt[: len(free)], *lam)
-        if st not in SOLVED:
-            raise EstimationError(f"IPOPT did not solve the refit with the positions times {rescale:g}: {st}")
-        rescaled = {n: value_of(n, w_moved[j]) for j, n in enumerate(free)}
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(sd, sd)
@@ -286,7 +284,7 @@ def fit_contact(
         experiments=tuple(experiments),
         fitted_positions=tuple(fitted),
         settings=settings,
-        rescaled=rescaled,
+        scale_sensitivity=sensitivity,
     )
 
 

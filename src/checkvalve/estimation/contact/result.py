@@ -174,8 +174,9 @@ class ContactFit(HtmlDisplay, Recorded):
     The record's ``valve``, ``parameters``, ``correlated_pairs``, ``chi2_reduced``, ``success``,
     ``status``, ``iterations``, ``n_samples`` and ``n_windows`` read as attributes of the fit too, and
     ``rms_residual`` [m] and ``wall_time`` [s] as its ``rms_residual_um`` and ``wall_time_s`` in SI;
-    ``correlation`` is the record's correlation matrix as an array; ``rescaled`` the estimates [SI] of the
-    refit with every position rescaled (``fit_contact(rescale=...)``; None without it).
+    ``correlation`` is the record's correlation matrix as an array; ``scale_sensitivity`` how each estimate
+    moves with the LTS scale factor, ``d ln p / d ln s`` (offset, delay: ``d p / d ln s`` [SI];
+    ``fit_contact(scale_sensitivity=True)``, None without it).
     """
 
     record_type = ContactFitRecord
@@ -185,7 +186,7 @@ class ContactFit(HtmlDisplay, Recorded):
     experiments: tuple[Experiment, ...]
     fitted_positions: tuple[np.ndarray, ...]  # per experiment: model position at the fitted samples, NaN elsewhere
     settings: ContactSettings = field(default_factory=ContactSettings)
-    rescaled: dict[str, float] | None = None  # fit_contact(rescale=...): the estimates [SI] on rescaled positions
+    scale_sensitivity: dict[str, float] | None = None  # fit_contact(scale_sensitivity=True): d ln p / d ln s
 
     @property
     def rms_residual(self) -> float:

@@ -82,6 +82,12 @@ class Problem:
         The NLP's parameters as configured: ``(scale, 1 / sigma [1/um] per contact in seating_contacts)``.
     seating_contacts : tuple of str
         The contacts with seating errors, in the order of ``p[1:]``.
+    lagrangian_hessian : callable
+        ``lagrangian_hessian() -> casadi.Function``: ``(w, p, lam_f, lam_g) ->`` the upper triangle of the
+        Hessian of ``lam_f f + lam_g' g`` in ``w`` (the one IPOPT evaluates), built at its first call.
+    scale_gradient : callable
+        ``scale_gradient() -> casadi.Function``: ``(w, p) ->`` the derivative of the objective's gradient in
+        ``w`` with respect to the positions' scale ``p[0]``, built at its first call.
     hessian : scipy.sparse.csc_matrix or None
         ``hessian_fn`` at ``p`` (set by :func:`build_problem` and :meth:`configured`).
     """
@@ -103,6 +109,8 @@ class Problem:
     seating_index: dict = field(default_factory=dict)  # seating_key -> index of its seating error in w
     p: np.ndarray = field(default_factory=lambda: np.ones(1))
     seating_contacts: tuple[str, ...] = ()
+    lagrangian_hessian: Callable[[], ca.Function] | None = None
+    scale_gradient: Callable[[], ca.Function] | None = None
     hessian: sp.csc_matrix | None = None
 
     def configured(self, seating: Mapping[str, float] | None = None, scale: float | None = None) -> Problem:
@@ -461,6 +469,10 @@ def build_problem(
         seating_index=seating_index,
         p=np.ones(1 + len(contacts)),
         seating_contacts=contacts,
+        lagrangian_hessian=lambda: derivatives()["hess_lag"],
+        scale_gradient=functools.cache(
+            lambda: ca.Function("scale_gradient", [w, params], [ca.jacobian(ca.gradient(f, w), params)[:, 0]])
+        ),
     )
     return problem.configured({c: seating[c] for c in contacts}, scale=1.0)
 
@@ -560,18 +572,72 @@ def covariance(problem: Problem, w: np.ndarray, fixed: Sequence[int] = ()) -> np
     """
     if not set(fixed) <= set(problem.free_states[problem.n_theta :].tolist()):
         raise ValueError("covariance: fixed must index unknowns that the constraints leave free, not parameters")
-    A = _sparse(problem.jac_g(w))
-    # held by their bounds: seating errors configured without their term (a parameter whose search bounds
-    # are equal stays in: the covariance is the data's, whatever the search allows)
-    held = {k for k in np.flatnonzero(problem.lbx == problem.ubx) if k >= problem.n_theta} | set(fixed)
-    u = np.array([k for k in problem.free_states if k not in held])
-    y = np.setdiff1d(np.arange(w.size), problem.free_states)
-    Z = np.zeros((w.size, u.size))
-    Z[u, np.arange(u.size)] = 1.0
     try:
-        Z[y] = -spla.splu(A[:, y].tocsc()).solve(A[:, u].toarray())
-        H_u = Z.T @ (problem.hessian @ Z) / 2.0
-        cov = np.linalg.inv(H_u)
+        Z = _null_space(problem, w, fixed)
+        cov = np.linalg.inv(Z.T @ (problem.hessian @ Z) / 2.0)
     except (RuntimeError, np.linalg.LinAlgError):  # a singular reduced problem: no covariance
         return np.full((problem.n_theta, problem.n_theta), np.inf)
     return cov[: problem.n_theta, : problem.n_theta]
+
+
+def scale_sensitivity(problem: Problem, w: np.ndarray, lam_g: np.ndarray, held: Sequence[int] = ()) -> np.ndarray:
+    """How the optimum's parameters move with the scale of the measured positions: ``d theta / d ln s``.
+
+    Every measured position, its noise and the seating sigmas times ``s`` is the fit of a scale factor
+    changed by that ratio (Eq. 41; :meth:`Problem.configured` with ``scale``). At an optimum the gradient of
+    the Lagrangian ``f + lam_g' g`` vanishes and the constraints hold; differentiating both in ``s`` (the
+    implicit function theorem; the constraints do not involve ``s``) gives, on the unknowns the constraints
+    leave free (``w`` moving as ``Z du``, :func:`covariance`), ``Z' H Z du = -Z' d(grad f)/ds`` with ``H``
+    the Hessian of the Lagrangian. Unknowns that the bounds fix (seating errors held at zero) and ``held``
+    (parameters at a search bound, which stay there) do not move.
+
+    Parameters
+    ----------
+    problem : Problem
+        The transcribed NLP as configured for the fit (``p[0]`` the scale it was solved at, 1).
+    w : numpy.ndarray
+        The unknowns at the optimum, shape ``(len(problem.lbx),)``.
+    lam_g : numpy.ndarray
+        The constraints' multipliers there (IPOPT's ``lam_g``), shape ``(problem.n_g,)``.
+    held : sequence of int, optional
+        Indices of parameters (``< problem.n_theta``) that do not move.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``d theta / d ln s`` per parameter [NLP coordinates: decades, or um / us], shape ``(n_theta,)``; all
+        NaN if the reduced Hessian is singular (no optimum to move).
+
+    References
+    ----------
+    A. V. Fiacco, "Sensitivity analysis for nonlinear programming using penalty methods", Math. Program. 10
+    (1976) 287-311; H. Pirnay, R. Lopez-Negrete, L. T. Biegler, "Optimal sensitivity based on IPOPT", Math.
+    Program. Comput. 4 (2012) 307-331.
+    """
+    upper = _sparse(problem.lagrangian_hessian()(w, problem.p, 1.0, lam_g))
+    H = upper + sp.triu(upper, 1).T
+    h = np.asarray(problem.scale_gradient()(w, problem.p)).ravel()
+    try:
+        Z = _null_space(problem, w, held)
+        du = -np.linalg.solve(Z.T @ (H @ Z), Z.T @ h)
+    except (RuntimeError, np.linalg.LinAlgError):
+        return np.full(problem.n_theta, np.nan)
+    return (Z @ du)[: problem.n_theta] * float(problem.p[0])  # d / d ln s = s d / ds
+
+
+def _null_space(problem: Problem, w: np.ndarray, held: Sequence[int]) -> np.ndarray:
+    """``Z = [I; -A_y^-1 A_u]`` (rows in ``w``'s order): how every unknown moves with the free ones ``u``.
+
+    ``u`` are :attr:`Problem.free_states` without ``held`` and the seating errors the bounds fix
+    (``lbx == ubx`` past the parameters: a parameter whose search bounds are equal stays in, the covariance
+    being the data's whatever the search allows); ``A`` is the constraint Jacobian at ``w`` and ``y`` the
+    unknowns it determines. Raises RuntimeError if ``A_y`` is singular.
+    """
+    A = _sparse(problem.jac_g(w))
+    fixed = {k for k in np.flatnonzero(problem.lbx == problem.ubx) if k >= problem.n_theta} | set(held)
+    u = np.array([k for k in problem.free_states if k not in fixed])
+    y = np.setdiff1d(np.arange(w.size), problem.free_states)
+    Z = np.zeros((w.size, u.size))
+    Z[u, np.arange(u.size)] = 1.0
+    Z[y] = -spla.splu(A[:, y].tocsc()).solve(A[:, u].toarray())
+    return Z
