@@ -68,6 +68,7 @@ def profile_likelihood(
     at_bound: float = 0.01,
     flat_points: int = 3,
     flat_rise: float = 0.01,
+    bound_first: bool = False,
 ):
     """Delta chi-square of the misfit plus the other priors, stepping out from the optimum each way.
 
@@ -84,9 +85,11 @@ def profile_likelihood(
     ``threshold`` of the point before it and all below ``threshold``, and one solve at the search bound
     still below ``threshold`` (no crossing on that side, as the points out to the bound would show, at a
     fraction of the solves; if the bound's point is above it, the side steps on to find the crossing).
-    Each point records the other
-    parameters that lie within ``at_bound`` of a search bound there (see :func:`crossing`). ``display``
-    turns a coordinate into the value shown by ``progress``.
+    With ``bound_first`` (for a parameter the data barely inform, whose standard error is the prior's)
+    each side starts with that solve at the search bound: below ``threshold`` there, the side ends at
+    once; above it, the side steps out from the optimum as above, the bound's point kept. Each point
+    records the other parameters that lie within ``at_bound`` of a search bound there (see
+    :func:`crossing`). ``display`` turns a coordinate into the value shown by ``progress``.
 
     Parameters
     ----------
@@ -121,6 +124,9 @@ def profile_likelihood(
         ``threshold``, that end a side as flat; 0: a side goes on to its search bound.
     flat_rise : float, optional
         The largest change between two such points, as a fraction of ``threshold``.
+    bound_first : bool, optional
+        Solve at the search bound of each side first, and end the side there if the profile is below
+        ``threshold`` (no crossing on that side, in one solve instead of the steps out to it).
 
     Returns
     -------
@@ -179,10 +185,21 @@ def profile_likelihood(
         delta_theta = first_step * direction
         value, last, flat, probe = float(w_opt[j]), 0.0, 0, bool(flat_points)
         bound = float(problem.lbx[j] if direction < 0 else problem.ubx[j])
+        bound_known = False  # the bound's point is in (bound_first): the steps stop short of it
+        if bound_first and (bound - value) * direction > 0:
+            there = solve_at(bound, w_prev, lam_x, lam_g)
+            if there is not None:
+                points.append((bound, there[2], there[3]))
+                if there[2] < threshold:
+                    log.info("profile of %s: below the threshold at the bound %g; side ends", name, bound)
+                    continue
+                probe, bound_known = False, True  # it rises before the bound: step out to find where
         for _ in range(max_steps):
             if (value - bound) * direction >= 0:
                 break
             value = float(np.clip(value + delta_theta, problem.lbx[j], problem.ubx[j]))
+            if bound_known and value == bound:
+                break
             solved = solve_at(value, w_prev, lam_x, lam_g)
             if solved is None:
                 stopped[int(direction)] = value

@@ -123,3 +123,26 @@ def test_a_side_the_solver_ends_is_reported_with_where_it_failed():
         KnownProfile(problem.shape), sol, w_opt, 0, THRESHOLD, first_step=0.05, step=0.25, max_steps=40
     )
     assert none == {}  # the same profile solved everywhere: no side is the solver's
+
+
+@pytest.mark.parametrize(
+    "shape",
+    [
+        quadratic_below_flat_above,
+        lambda t: 10.0 * t * t if t < 0 else (0.0 if t < 5.0 else 50.0 * (t - 5.0)),  # flat, then a wall
+        lambda t: 10.0 * t * t if t < 0 else 0.05 * THRESHOLD * t,  # a slow steady rise, crossing at 20
+    ],
+    ids=["flat-to-the-bound", "flat-then-wall", "slow-rise"],
+)
+def test_the_bound_first_gives_the_crossings_of_the_stepped_profile(shape):
+    """A parameter the data barely inform starts each side at its search bound: the same crossings (and open
+    sides) as stepping out, and a side flat to its bound in one solve."""
+    first, stepped = KnownProfile(shape, upper=30.0), KnownProfile(shape, upper=30.0)
+    points = run(first, bound_first=True)
+    assert ends(points) == ends(run(stepped))
+    upper = [t for t, _, _ in points if t > 0]
+    assert len(upper) == len(set(upper))  # the bound's point once, not solved again by the steps
+    if ends(points)[1] is None:  # flat to the bound: that one solve on the side
+        assert upper == [30.0] and first.solves < stepped.solves
+    else:  # it rises before the bound: the side stepped out as without bound_first, the bound's point beside
+        assert 30.0 in upper and len(upper) > 1

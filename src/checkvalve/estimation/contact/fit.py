@@ -43,6 +43,9 @@ __all__ = ["fit_contact", "MAX_CHI2_REDUCED"]
 _RESTART_FRACTION = 0.1
 _MAX_RESTARTS = 2
 _AT_BOUND = 0.01  # theta units (decades, um, us): this close to its search bound a parameter is pinned there
+#: a standard error above this fraction of its prior's width is the prior's (the data barely inform the
+#: parameter): its profile solves at the search bounds first, where a flat side ends at once
+_PRIOR_LED = 0.5
 #: a reduced chi-square above this says the model cannot describe the data (a fit of the right model to data
 #: with the noise it states stays near 1; the shipped traces give 1.0 +- 0.15)
 MAX_CHI2_REDUCED = 100.0
@@ -214,6 +217,7 @@ def fit_contact(
                         display=lambda th, n=name: value_of(n, th),
                         progress=progress,
                         at_bound=_AT_BOUND,
+                        bound_first=sd_j > _PRIOR_LED * problem.prior_sigma[j],
                     )
                     if profiles
                     else ((), None, {})
