@@ -10,7 +10,9 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -244,20 +246,31 @@ def rest_state(pset: ParameterSet) -> np.ndarray:
     return np.array([P, P, 0.0, 0.0, 0.0, 0.0])
 
 
+@functools.cache
+def _solver_parts(names: tuple, model_options, settings: SolverSettings, thread: int):
+    """The model, its CVODES integrators and its output maps (by sample count) for a parameter layout, model
+    options and solver settings, built once per thread: the parameter values are the integrators' inputs,
+    so the parameter sets of a Monte Carlo run share them (per thread: a CasADi Function is not to be called
+    from two threads at once)."""
+    model = build_pump_model(names, model_options)
+    return model, RevolutionIntegrator(model, settings), {}
+
+
 class PumpSimulator:
     """The pump model for one parameter set, ready to run operating conditions.
 
-    Building it assembles the CasADi Functions and the CVODES integrators (a fraction of a second);
-    :meth:`steady_state` then solves a condition's cyclic steady state in well under a second.
+    Building the first for a parameter layout, model options and solver settings assembles the CasADi
+    Functions and the CVODES integrators (a fraction of a second); the next ones, in the same thread, share
+    them. :meth:`steady_state` then solves a condition's cyclic steady state in well under a second.
     """
 
     def __init__(self, pset: ParameterSet, settings: SolverSettings | None = None):
         self.parameters = pset
         self.settings = settings or SolverSettings()
         self.names = parameter_names(pset)
-        self.model = build_pump_model(self.names, pset.model)
-        self.integrator = RevolutionIntegrator(self.model, self.settings)
-        self._outputs = {}
+        self.model, self.integrator, self._outputs = _solver_parts(
+            self.names, pset.model, self.settings, threading.get_ident()
+        )
 
     def parameter_vector(self, condition: OperatingCondition, vo_area: float | None = None) -> np.ndarray:
         """The numeric parameter vector of this simulator's parameter set at ``condition``.

@@ -10,6 +10,7 @@ import pytest
 from checkvalve.model import STATE_NAMES, STATE_SCALE, VALVES
 from checkvalve.parameters import load_condition, load_parameters
 from checkvalve.simulation import PumpSimulator, Revolution
+from checkvalve.simulation.integrate import RevolutionIntegrator
 from checkvalve.simulation.metrics import event_locator, valve_timing
 
 EVENTS = ("opens", "reaches_stop", "leaves_stop", "closes")
@@ -150,7 +151,7 @@ def test_a_sensitivity_revolution_that_fails_loose_is_repeated_at_the_integrator
     from checkvalve.errors import SolverError
 
     sim = PumpSimulator(pset)
-    integ = sim.integrator
+    integ = RevolutionIntegrator(sim.model, sim.settings)  # its own: simulators of one layout share theirs
     build = integ._sensitivity_function
     failing: list[dict] = [integ._sensitivity_opts]
 
