@@ -82,7 +82,8 @@ def main() -> None:
         d, t_sens = timed(scale_sensitivity, problem, w, np.asarray(sol["lam_g"]).ravel())
         w_start = w * np.where(np.arange(w.size) < len(FREE), 1.0, STEP)  # states and seating errors scaled
         lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
-        (_, w_warm, _), t_warm = timed(solve_warm_then_cold, problem.configured(scale=STEP), w_start, w[:4], *lam)
+        moved = problem.configured(scale=STEP)
+        (_, w_warm, _), t_warm = timed(solve_warm_then_cold, moved, w_start, w[: len(FREE)], *lam)
         scaled = [replace(e, position=e.position * STEP, sigma_x=e.sigma_x * STEP) for e in exps]
         whole, t_whole = timed(fit_contact, scaled, pset, valve, FREE, settings, start=start, profiles=False)
         sens = {

@@ -50,6 +50,7 @@ from __future__ import annotations
 import argparse
 import functools
 import math
+import multiprocessing
 import shlex
 import subprocess
 import sys
@@ -495,7 +496,8 @@ def contact(
     cases = [(valve, factor) for valve in ("inlet", "delivery") for factor in SEAT_FACTORS]
     seed_range = range(first_seed, first_seed + seeds)
     runs = [(v, f, seed, revolutions, seating, profiles) for v, f in cases for seed in seed_range]
-    with ProcessPoolExecutor(workers) as pool:  # every case's fits in one pool: no core idles between cases
+    # every case's fits in one pool (no core idles between cases), spawned as the runner's workers are
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         fits = list(pool.map(_contact_fit, *zip(*runs, strict=True)))
     quantities, notes = [], []
     for i, (valve, factor) in enumerate(cases):
@@ -504,7 +506,8 @@ def contact(
         led = ", ".join(f"ln {n} in {k}" for n in CONTACT_FREE if (k := sum(f[n][4] for f in done)))
         per_fit = np.mean([f["time"] for f in done]) if done else math.nan
         notes.append(
-            f"{valve} seat x {factor:g}: {len(done)} fits, {failed} failed, {per_fit:.1f} s per fit"
+            f"{valve} seat x {factor:g}: {len(done)} fits, {failed} failed, {per_fit:.1f} s per fit ({workers} "
+            "processes)"
             + (
                 f"; the prior (its centre the truth) sets the standard error, above half its "
                 f"{settings.prior_decades:g} decades, so z says nothing there: {led}"
@@ -554,6 +557,14 @@ SECTIONS = {
 }
 
 
+def _positive(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
+    n = int(text)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {n}")
+    return n
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", choices=sorted(SECTIONS), help="run one study (default: all)")
@@ -565,7 +576,7 @@ def main(argv=None) -> None:
     ap.add_argument(
         "--seating", type=float, default=0.0, metavar="UM", help="contact: seating errors per window, sd [um]"
     )
-    ap.add_argument("--workers", type=int, default=2, help="contact: processes that fit (default 2)")
+    ap.add_argument("--workers", type=_positive, default=2, help="contact: processes that fit (default 2)")
     ap.add_argument(
         "--write",
         type=Path,

@@ -87,7 +87,9 @@ def profile_likelihood(
     fraction of the solves; if the bound's point is above it, the side steps on to find the crossing).
     With ``bound_first`` (for a parameter the data barely inform, whose standard error is the prior's)
     each side starts with that solve at the search bound: below ``threshold`` there, the side ends at
-    once; above it, the side steps out from the optimum as above, the bound's point kept. Each point
+    once (the solve lands on a local optimum at least as high as the profile, so the profile is below it
+    too); otherwise that solve is dropped (a jump may land on a worse local optimum) and the side steps out
+    from the optimum exactly as without it. Each point
     records the other parameters that lie within ``at_bound`` of a search bound there (see
     :func:`crossing`). ``display`` turns a coordinate into the value shown by ``progress``.
 
@@ -126,7 +128,8 @@ def profile_likelihood(
         The largest change between two such points, as a fraction of ``threshold``.
     bound_first : bool, optional
         Solve at the search bound of each side first, and end the side there if the profile is below
-        ``threshold`` (no crossing on that side, in one solve instead of the steps out to it).
+        ``threshold`` (no crossing on that side, in one solve instead of the steps out to it); otherwise
+        the side is stepped as without it (one solve more).
 
     Returns
     -------
@@ -185,21 +188,18 @@ def profile_likelihood(
         delta_theta = first_step * direction
         value, last, flat, probe = float(w_opt[j]), 0.0, 0, bool(flat_points)
         bound = float(problem.lbx[j] if direction < 0 else problem.ubx[j])
-        bound_known = False  # the bound's point is in (bound_first): the steps stop short of it
         if bound_first and (bound - value) * direction > 0:
             there = solve_at(bound, w_prev, lam_x, lam_g)
-            if there is not None:
+            if there is not None and there[2] < threshold:
                 points.append((bound, there[2], there[3]))
-                if there[2] < threshold:
-                    log.info("profile of %s: below the threshold at the bound %g; side ends", name, bound)
-                    continue
-                probe, bound_known = False, True  # it rises before the bound: step out to find where
+                log.info("profile of %s: below the threshold at the bound %g; side ends", name, bound)
+                continue
+            # above it (or not solved) from a jump: perhaps a worse local optimum, so not a point of the
+            # profile; the side steps out as without bound_first
         for _ in range(max_steps):
             if (value - bound) * direction >= 0:
                 break
             value = float(np.clip(value + delta_theta, problem.lbx[j], problem.ubx[j]))
-            if bound_known and value == bound:
-                break
             solved = solve_at(value, w_prev, lam_x, lam_g)
             if solved is None:
                 stopped[int(direction)] = value

@@ -207,7 +207,7 @@ def _contact(results: dict, stages: Mapping, root: Path) -> str:
         if scale:
             out.append(
                 f"<p class='note'>Scale factor: relative standard uncertainty {num(100 * scale.u_relative, 3)} %; "
-                "refitting with every position scaled by 1 % gives d ln p / d ln s = "
+                "the fit's optimum moves with the scale of every position as d ln p / d ln s = "
                 + ", ".join(f"{esc(k)} {num(v, 3)}" for k, v in scale.sensitivity.items())
                 + ".</p>"
             )

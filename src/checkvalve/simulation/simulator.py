@@ -1,4 +1,5 @@
-"""The public simulation API: build the model once for a parameter set, run operating conditions.
+"""The public simulation API: a simulator of a parameter set runs its operating conditions (the model and its
+integrators are built once per parameter layout and shared by the simulators of a thread).
 
 >>> from checkvalve.parameters import load_parameters, load_condition
 >>> sim = PumpSimulator(load_parameters())
@@ -251,7 +252,8 @@ def _solver_parts(names: tuple, model_options, settings: SolverSettings, thread:
     """The model, its CVODES integrators and its output maps (by sample count) for a parameter layout, model
     options and solver settings, built once per thread: the parameter values are the integrators' inputs,
     so the parameter sets of a Monte Carlo run share them (per thread: a CasADi Function is not to be called
-    from two threads at once)."""
+    from two threads at once, so a simulator is used in the thread that built it). Kept for the process's
+    life: one entry per layout, options, settings and thread, a few MB each."""
     model = build_pump_model(names, model_options)
     return model, RevolutionIntegrator(model, settings), {}
 

@@ -83,7 +83,7 @@ def test_the_scale_sensitivity_is_the_derivative_of_the_optimum_with_the_positio
     """One revolution (noise 3 um / 3 kPa, seed 5), the seating term assumed (2 um), the offset free too: the
     implicit-function derivative d ln p / d ln s is the central difference of the same NLP re-solved at
     scale 1 +- h (to 1e-3 of its difference from what a pure rescaling gives: -1 for k and c, a deflection
-    measured s times larger for the same force, and the offset itself), and, to 1e-4, that of whole fits
+    measured s times larger for the same force, and the offset itself), and, to 2e-5, that of whole fits
     to positions, noise and seating sigma x (1 +- h), which also redo the seating errors' load shapes."""
     settings = ContactSettings(seating_estimate=False)
     e = prepare_experiment(synthetic(simulator, noise_x=3e-6, noise_p=3e3, seed=5), "delivery", pset, settings, "1")
@@ -113,7 +113,7 @@ def test_the_scale_sensitivity_is_the_derivative_of_the_optimum_with_the_positio
         whole.append(fit_contact([moved], pset, "delivery", free, again, profiles=False))
     for k, name in enumerate(free[:2]):
         lo, hi = (f.estimate(name).value for f in whole)
-        assert sens[k] == pytest.approx(np.log(hi / lo) / (np.log1p(h) - np.log1p(-h)), abs=1e-4), name
+        assert sens[k] == pytest.approx(np.log(hi / lo) / (np.log1p(h) - np.log1p(-h)), abs=2e-5), name
     without = fit_contact([e], pset, "delivery", free, settings, profiles=False)
     assert without.scale_sensitivity is None and without.estimate("k_seat").value == r.estimate("k_seat").value
 

@@ -141,8 +141,30 @@ def test_the_bound_first_gives_the_crossings_of_the_stepped_profile(shape):
     points = run(first, bound_first=True)
     assert ends(points) == ends(run(stepped))
     upper = [t for t, _, _ in points if t > 0]
-    assert len(upper) == len(set(upper))  # the bound's point once, not solved again by the steps
     if ends(points)[1] is None:  # flat to the bound: that one solve on the side
         assert upper == [30.0] and first.solves < stepped.solves
-    else:  # it rises before the bound: the side stepped out as without bound_first, the bound's point beside
-        assert 30.0 in upper and len(upper) > 1
+    else:  # it rises before the bound: the side stepped as without bound_first, one solve more a side
+        assert points == run(KnownProfile(shape, upper=30.0)) and first.solves == stepped.solves + 2
+
+
+class WorseAtTheBound(KnownProfile):
+    """A solve that jumps to the upper search bound from more than 5 away lands on a worse local optimum there
+    (the other parameter elsewhere, the misfit 10 higher); from nearby it finds the profile."""
+
+    def objective_parts(self, w):
+        misfit, prior = super().objective_parts(w)
+        return misfit + (10.0 if w[1] == 4.0 else 0.0), prior
+
+    def solve(self, w0, lbx=None, ubx=None, lam_x0=None, lam_g0=None):
+        sol, w, status, iters = super().solve(w0, lbx, ubx, lam_x0, lam_g0)
+        if lbx is not None and lbx[0] == self.ubx[0] and abs(w0[0] - self.ubx[0]) > 5.0:
+            w[1] = 4.0
+        return sol, w, status, iters
+
+
+def test_a_bound_first_landing_above_the_threshold_is_no_crossing():
+    """A jump to the bound that lands on a worse local optimum is not a point of the profile: the side
+    steps out as without bound_first and stays open (the steps reach the bound from nearby)."""
+    problem = WorseAtTheBound(quadratic_below_flat_above, upper=30.0)
+    points = run(problem, bound_first=True)
+    assert ends(points)[1] is None and ends(points) == ends(run(KnownProfile(quadratic_below_flat_above, upper=30.0)))

@@ -45,8 +45,8 @@ _MAX_RESTARTS = 2
 _AT_BOUND = 0.01  # theta units (decades, um, us): this close to its search bound a parameter is pinned there
 #: a standard error above this fraction of its prior's width is the prior's: the data carry about 2 % of the
 #: prior's information there (the delivery's stop), and its profile solves at the search bounds first, where
-#: a flat side ends at once. Not for a parameter the data inform even weakly: stepping out is also a search,
-#: and the inlet's damping (its standard error 0.87 of the prior's at a first optimum) finds a lower one by it
+#: a flat side ends at once. Not for a parameter the data inform even weakly: stepping out is also a search
+#: (the shipped inlet fit's damping finds the lower optimum it restarts from that way)
 _UNINFORMED = 0.99
 #: a reduced chi-square above this says the model cannot describe the data (a fit of the right model to data
 #: with the noise it states stays near 1; the shipped traces give 1.0 +- 0.15)

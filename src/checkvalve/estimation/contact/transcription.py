@@ -20,7 +20,7 @@ from checkvalve.estimation.contact.settings import FREE_PARAMETERS, LINEAR_UNIT,
 from checkvalve.model import parameter_names, valve_only_model
 from checkvalve.parameters import ParameterSet
 
-__all__ = ["Problem", "build_problem", "covariance", "seating_key"]
+__all__ = ["Problem", "build_problem", "covariance", "scale_sensitivity", "seating_key"]
 
 _X_SCALE, _V_SCALE = 1e-3, 0.1  # states scaled to mm and 0.1 m/s
 _RADAU_A = np.array([[5.0 / 12.0, -1.0 / 12.0], [3.0 / 4.0, 1.0 / 4.0]])
