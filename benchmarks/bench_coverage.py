@@ -496,8 +496,9 @@ def contact(
     cases = [(valve, factor) for valve in ("inlet", "delivery") for factor in SEAT_FACTORS]
     seed_range = range(first_seed, first_seed + seeds)
     runs = [(v, f, seed, revolutions, seating, profiles) for v, f in cases for seed in seed_range]
-    # every case's fits in one pool (no core idles between cases), spawned as the runner's workers are
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    # every case's fits in one pool (no core idles between cases); forked: spawned workers (as the runner's)
+    # ran this study at under half the speed, a second thread of a worker busy beside its fit, and one idled
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
         fits = list(pool.map(_contact_fit, *zip(*runs, strict=True)))
     quantities, notes = [], []
     for i, (valve, factor) in enumerate(cases):
