@@ -68,7 +68,6 @@ def profile_likelihood(
     at_bound: float = 0.01,
     flat_points: int = 3,
     flat_rise: float = 0.01,
-    bound_first: bool = False,
 ):
     """Delta chi-square of the misfit plus the other priors, stepping out from the optimum each way.
 
@@ -85,14 +84,9 @@ def profile_likelihood(
     ``threshold`` of the point before it and all below ``threshold``, and one solve at the search bound
     still below ``threshold`` (no crossing on that side, as the points out to the bound would show, at a
     fraction of the solves; if the bound's point is above it, the side steps on to find the crossing).
-    With ``bound_first`` (for a parameter the data barely inform, whose standard error is the prior's)
-    each side starts with a warm-started solve at the search bound (no cold start: a shortcut, not a
-    search): below ``threshold`` there, the side ends at once (the solve lands on a local optimum at least
-    as high as the profile, so the profile is below it too); otherwise, or if it does not solve, that solve
-    is dropped (a jump may land on a worse local optimum) and the side steps out from the optimum exactly
-    as without it. Each point
-    records the other parameters that lie within ``at_bound`` of a search bound there (see
-    :func:`crossing`). ``display`` turns a coordinate into the value shown by ``progress``.
+    Each point records the other
+    parameters that lie within ``at_bound`` of a search bound there (see :func:`crossing`). ``display``
+    turns a coordinate into the value shown by ``progress``.
 
     Parameters
     ----------
@@ -127,10 +121,6 @@ def profile_likelihood(
         ``threshold``, that end a side as flat; 0: a side goes on to its search bound.
     flat_rise : float, optional
         The largest change between two such points, as a fraction of ``threshold``.
-    bound_first : bool, optional
-        Solve at the search bound of each side first, and end the side there if the profile is below
-        ``threshold`` (no crossing on that side, in one solve instead of the steps out to it); otherwise
-        the side is stepped as without it (one solve more).
 
     Returns
     -------
@@ -157,19 +147,16 @@ def profile_likelihood(
     best = None  # (objective with every prior, w) of the lowest profile point
     stopped: dict[int, float] = {}  # side -> where no solve converged
 
-    def solve_at(value, w_prev, lam_x, lam_g, cold=True):
-        """Parameter ``j`` fixed at ``value``, the others re-optimised: (sol, w, delta, pinned), or None;
-        ``cold``: a cold start where the warm start does not solve."""
+    def solve_at(value, w_prev, lam_x, lam_g):
+        """Parameter ``j`` fixed at ``value``, the others re-optimised: (sol, w, delta, pinned), or None."""
         nonlocal best
         lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
         lbx[j] = ubx[j] = value
         w0 = w_prev.copy()
         w0[j] = value
-        if cold:  # a cold start from a forward simulation at this value before giving up on the side
-            theta = np.where(np.arange(problem.n_theta) == j, value, w_prev[: problem.n_theta])
-            s, w_new, status = solve_warm_then_cold(problem, w0, theta, lam_x, lam_g, lbx, ubx)
-        else:
-            s, w_new, status, _ = problem.solve(w0, lbx, ubx, lam_x, lam_g)
+        # a cold start from a forward simulation at this value before giving up on the side
+        theta = np.where(np.arange(problem.n_theta) == j, value, w_prev[: problem.n_theta])
+        s, w_new, status = solve_warm_then_cold(problem, w0, theta, lam_x, lam_g, lbx, ubx)
         if status not in SOLVED:
             log.info("profile of %s: no solution at %g (%s); side ends", name, value, status)
             return None
@@ -192,14 +179,6 @@ def profile_likelihood(
         delta_theta = first_step * direction
         value, last, flat, probe = float(w_opt[j]), 0.0, 0, bool(flat_points)
         bound = float(problem.lbx[j] if direction < 0 else problem.ubx[j])
-        if bound_first and (bound - value) * direction > 0:
-            there = solve_at(bound, w_prev, lam_x, lam_g, cold=False)  # a warm start only: a shortcut, or none
-            if there is not None and there[2] < threshold:
-                points.append((bound, there[2], there[3]))
-                log.info("profile of %s: below the threshold at the bound %g; side ends", name, bound)
-                continue
-            # above it (or not solved) from a jump: perhaps a worse local optimum, so not a point of the
-            # profile; the side steps out as without bound_first
         for _ in range(max_steps):
             if (value - bound) * direction >= 0:
                 break

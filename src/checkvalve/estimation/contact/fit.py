@@ -43,11 +43,6 @@ __all__ = ["fit_contact", "MAX_CHI2_REDUCED"]
 _RESTART_FRACTION = 0.1
 _MAX_RESTARTS = 2
 _AT_BOUND = 0.01  # theta units (decades, um, us): this close to its search bound a parameter is pinned there
-#: a standard error above this fraction of its prior's width is the prior's: the data carry about 2 % of the
-#: prior's information there (the delivery's stop), and its profile solves at the search bounds first, where
-#: a flat side ends at once. Not for a parameter the data inform even weakly: stepping out is also a search
-#: (the shipped inlet fit's damping finds the lower optimum it restarts from that way)
-_UNINFORMED = 0.99
 #: a reduced chi-square above this says the model cannot describe the data (a fit of the right model to data
 #: with the noise it states stays near 1; the shipped traces give 1.0 +- 0.15)
 MAX_CHI2_REDUCED = 100.0
@@ -219,7 +214,6 @@ def fit_contact(
                         display=lambda th, n=name: value_of(n, th),
                         progress=progress,
                         at_bound=_AT_BOUND,
-                        bound_first=sd_j > _UNINFORMED * problem.prior_sigma[j],
                     )
                     if profiles
                     else ((), None, {})
