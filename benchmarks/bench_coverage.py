@@ -496,8 +496,7 @@ def contact(
     cases = [(valve, factor) for valve in ("inlet", "delivery") for factor in SEAT_FACTORS]
     seed_range = range(first_seed, first_seed + seeds)
     runs = [(v, f, seed, revolutions, seating, profiles) for v, f in cases for seed in seed_range]
-    # every case's fits in one pool (no core idles between cases); forked: spawned workers (as the runner's)
-    # ran this study at under half the speed, a second thread of a worker busy beside its fit, and one idled
+    # every case's fits in one pool (no core idles between cases), forked as the study's first run was
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
         fits = list(pool.map(_contact_fit, *zip(*runs, strict=True)))
     quantities, notes = [], []
