@@ -56,10 +56,10 @@ def main() -> None:
         t = time.perf_counter()
         warm = solve_points((pset, c, points, z0, vo, jac))
         t_warm = time.perf_counter() - t
-        ref = [
-            prediction_values(PumpSimulator(with_values(pset, p, "ref"), reference).steady_state(c, z0, vo))
-            for p in points
-        ]
+        ref = []
+        for p in points:
+            sim = PumpSimulator(with_values(pset, p, "ref"), reference)
+            ref.append(prediction_values(sim.steady_metrics(c, z0, vo)[1], sim.displaced_volume))
         errs = []
         for key in PREDICTIONS:
             e_own = max(abs(o[key] - f[key]) for (o, _), f in zip(own, ref, strict=True) if f[key] is not None)

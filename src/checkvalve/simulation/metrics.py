@@ -25,7 +25,7 @@ import numpy as np
 from checkvalve.model import FORCE_TERMS, OUTPUT_NAMES, QUADRATURE_NAMES, VALVES
 from checkvalve.simulation.integrate import Revolution
 
-__all__ = ["ValveTiming", "valve_timing", "event_locator", "revolution_metrics"]
+__all__ = ["ValveTiming", "valve_timing", "event_locator", "flow_metrics", "revolution_metrics"]
 
 log = logging.getLogger(__name__)
 
@@ -221,21 +221,18 @@ def event_locator(integrator, rev: Revolution, p: np.ndarray, state: int, xtol_d
     return locate
 
 
-def revolution_metrics(
+def flow_metrics(
     rev: Revolution,
-    outputs: np.ndarray,
     x_stop: dict[str, float],
     period: float,
     locators: dict[str, Locator] | None = None,
 ) -> dict:
-    """The metrics of one periodic revolution (SI unless the key says otherwise).
+    """The metrics of one periodic revolution that need no model outputs: volumes, pressures and valve timing.
 
     Parameters
     ----------
     rev : Revolution
         The revolution on its output grid, starting at top dead centre.
-    outputs : numpy.ndarray
-        The model outputs on the same grid, shape (N+1, len(OUTPUT_NAMES)).
     x_stop : dict of str to float
         Maximum opening per valve [m].
     period : float
@@ -249,9 +246,58 @@ def revolution_metrics(
     dict
         ``delivery_m3`` and ``intake_m3`` [m^3 per revolution], ``backflow_m3`` per valve [m^3],
         ``load_pressure_pa`` (``min``, ``mean``, ``max``) and ``cylinder_pressure_pa`` (``min``, ``max``)
-        [Pa], ``vo_flow_mean_m3_s`` [m^3/s], and per valve ``valve_timing`` (:class:`ValveTiming`),
-        ``max_reynolds`` [1], ``max_pressure_force_n``, ``force_budget_n`` and ``force_budget_open_n`` [N]
-        (the last None for a term where the disc is never between seat and stop).
+        [Pa], ``vo_flow_mean_m3_s`` [m^3/s], and per valve ``valve_timing`` (:class:`ValveTiming`).
+
+    References
+    ----------
+    Eq. (18) of the seed paper (the flows whose quadratures are the volumes).
+    """
+    q = dict(zip(QUADRATURE_NAMES, rev.q[-1], strict=True))
+    angle = rev.tau * 360.0
+    P_cyl, P_load = rev.z[:, 0], rev.z[:, 1]
+    return {
+        "delivery_m3": q["Q_delivery"],
+        "intake_m3": q["Q_inlet"],
+        "backflow_m3": {v: -q[f"backflow_{v}"] for v in VALVES},
+        "load_pressure_pa": {"min": float(P_load.min()), "mean": q["P_load"] / period, "max": float(P_load.max())},
+        "cylinder_pressure_pa": {"min": float(P_cyl.min()), "max": float(P_cyl.max())},
+        "vo_flow_mean_m3_s": q["Q_vo"] / period,
+        "valve_timing": {
+            v: valve_timing(angle, rev.z[:, 2 + 2 * i], x_stop[v], (locators or {}).get(v))
+            for i, v in enumerate(VALVES)
+        },
+    }
+
+
+def revolution_metrics(
+    rev: Revolution,
+    outputs: np.ndarray,
+    x_stop: dict[str, float],
+    period: float,
+    locators: dict[str, Locator] | None = None,
+) -> dict:
+    """The metrics of one periodic revolution (SI unless the key says otherwise): :func:`flow_metrics` and
+    those read off the model outputs.
+
+    Parameters
+    ----------
+    rev : Revolution
+        The revolution on its output grid, starting at top dead centre.
+    outputs : numpy.ndarray
+        The model outputs on the same grid, shape (N+1, len(OUTPUT_NAMES)).
+    x_stop : dict of str to float
+        Maximum opening per valve [m].
+    period : float
+        Duration of the revolution [s].
+    locators : dict of str to callable, optional
+        As :func:`flow_metrics` takes them.
+
+    Returns
+    -------
+    dict
+        :func:`flow_metrics`'s entries, and per valve ``max_reynolds`` [1], ``max_pressure_force_n``,
+        ``force_budget_n`` and ``force_budget_open_n`` [N] (the last None for a term where the disc is
+        never between seat and stop).
 
     Notes
     -----
@@ -266,24 +312,9 @@ def revolution_metrics(
     Eqs. (18) and (20) and Section 5 of the seed paper.
     """
     y = {name: outputs[:, i] for i, name in enumerate(OUTPUT_NAMES)}
-    q = dict(zip(QUADRATURE_NAMES, rev.q[-1], strict=True))
-    angle = rev.tau * 360.0
-    P_cyl, P_load = rev.z[:, 0], rev.z[:, 1]
-    out = {
-        "delivery_m3": q["Q_delivery"],
-        "intake_m3": q["Q_inlet"],
-        "backflow_m3": {v: -q[f"backflow_{v}"] for v in VALVES},
-        "load_pressure_pa": {"min": float(P_load.min()), "mean": q["P_load"] / period, "max": float(P_load.max())},
-        "cylinder_pressure_pa": {"min": float(P_cyl.min()), "max": float(P_cyl.max())},
-        "vo_flow_mean_m3_s": q["Q_vo"] / period,
-        "valve_timing": {},
-        "max_reynolds": {},
-        "max_pressure_force_n": {},
-        "force_budget_n": {},
-        "force_budget_open_n": {},
-    }
+    out = flow_metrics(rev, x_stop, period, locators)
+    out |= {"max_reynolds": {}, "max_pressure_force_n": {}, "force_budget_n": {}, "force_budget_open_n": {}}
     for i, v in enumerate(VALVES):
-        out["valve_timing"][v] = valve_timing(angle, rev.z[:, 2 + 2 * i], x_stop[v], (locators or {}).get(v))
         out["max_reynolds"][v] = float(np.max(y[f"{v}_Re"]))
         out["max_pressure_force_n"][v] = float(np.max(y[f"{v}_F_pressure"]))
         out["force_budget_n"][v] = {t: float(np.max(np.abs(y[f"{v}_F_{t}"]))) for t in FORCE_TERMS}

@@ -26,7 +26,7 @@ from checkvalve.parameters import OperatingCondition, ParameterSet, to_toml, vo_
 from checkvalve.physics.kinematics import circle_area, displaced_volume
 from checkvalve.schemas.strict import dumps
 from checkvalve.simulation.integrate import Revolution, RevolutionIntegrator
-from checkvalve.simulation.metrics import event_locator, revolution_metrics
+from checkvalve.simulation.metrics import event_locator, flow_metrics, revolution_metrics
 from checkvalve.simulation.periodic import PeriodicSolution, cyclic_steady_state, initial_guess
 from checkvalve.simulation.settings import SolverSettings
 
@@ -273,6 +273,9 @@ class PumpSimulator:
         self.model, self.integrator, self._outputs = _solver_parts(
             self.names, pset.model, self.settings, threading.get_ident()
         )
+        self._x_stop = {v: pset.valve(v).x_stop for v in VALVES}
+        #: the volume the piston displaces per revolution [m^3]
+        self.displaced_volume = displaced_volume(circle_area(pset.pump.d_piston), pset.pump.crank_radius)
 
     def parameter_vector(self, condition: OperatingCondition, vo_area: float | None = None) -> np.ndarray:
         """The numeric parameter vector of this simulator's parameter set at ``condition``.
@@ -315,6 +318,53 @@ class PumpSimulator:
         if n not in self._outputs:
             self._outputs[n] = self.model.outputs.map(n)
         return np.asarray(self._outputs[n](z.T, np.asarray(t)[None, :], p)).T
+
+    def _periodic(self, condition, z_guess, vo_guess, progress, jacobian_guess):
+        """The periodic solution, its revolution on the metrics grid, the parameter vector there and the valves'
+        event locators."""
+        p = self.parameter_vector(condition)
+        sol = cyclic_steady_state(
+            self.integrator, self.parameters, condition, p, z_guess, vo_guess, progress, jacobian_guess
+        )
+        p = self.parameter_vector(condition, sol.vo_area)
+        rev = self.integrator.revolution(sol.z0, p)
+        locators = {v: event_locator(self.integrator, rev, p, STATE_NAMES.index(f"x_{v}")) for v in VALVES}
+        return sol, rev, p, locators
+
+    def steady_metrics(
+        self,
+        condition: OperatingCondition,
+        z_guess: np.ndarray | None = None,
+        vo_guess: float | None = None,
+        jacobian_guess: np.ndarray | None = None,
+    ) -> tuple[PeriodicSolution, dict]:
+        """The cyclic steady state's periodic solution and the metrics that need no model outputs: what
+        :meth:`steady_state` solves, without the outputs on the grid (a sixth of its time) and the metrics
+        from them (the Reynolds numbers and force budgets). For many parameter points, e.g. Monte Carlo.
+
+        Parameters
+        ----------
+        condition : OperatingCondition
+            The operating condition.
+        z_guess, vo_guess, jacobian_guess : optional
+            As :meth:`steady_state` takes them.
+
+        Returns
+        -------
+        periodic : PeriodicSolution
+            The state at top dead centre and the iteration's record (``converged`` may be False).
+        metrics : dict
+            :func:`~checkvalve.simulation.metrics.flow_metrics` of the periodic revolution (SI).
+
+        Raises
+        ------
+        SolverError
+            If the integrator fails.
+        ParameterError
+            If the target load pressure cannot be reached.
+        """
+        sol, rev, _, locators = self._periodic(condition, z_guess, vo_guess, None, jacobian_guess)
+        return sol, flow_metrics(rev, self._x_stop, condition.period, locators)
 
     def steady_state(
         self,
@@ -361,17 +411,10 @@ class PumpSimulator:
         ----------
         Tables 1, 5 and 6 of the seed paper.
         """
-        p = self.parameter_vector(condition)
-        sol = cyclic_steady_state(
-            self.integrator, self.parameters, condition, p, z_guess, vo_guess, progress, jacobian_guess
-        )
-        p = self.parameter_vector(condition, sol.vo_area)
-        rev = self.integrator.revolution(sol.z0, p)
+        sol, rev, p, locators = self._periodic(condition, z_guess, vo_guess, progress, jacobian_guess)
         outputs = self.evaluate_outputs(rev.z, rev.tau * condition.period, p)
         pset = self.parameters
-        locators = {v: event_locator(self.integrator, rev, p, STATE_NAMES.index(f"x_{v}")) for v in VALVES}
-        x_stop = {v: pset.valve(v).x_stop for v in VALVES}
-        metrics = revolution_metrics(rev, outputs, x_stop, condition.period, locators)
+        metrics = revolution_metrics(rev, outputs, self._x_stop, condition.period, locators)
         warnings = []
         lo, hi = vo_area_plausible_range()
         if condition.load_pressure_mean is not None and not lo <= sol.vo_area <= hi:
@@ -400,7 +443,7 @@ class PumpSimulator:
             revolution=rev,
             outputs=outputs,
             metrics=metrics,
-            displaced_volume=displaced_volume(circle_area(pset.pump.d_piston), pset.pump.crank_radius),
+            displaced_volume=self.displaced_volume,
             warnings=tuple(warnings),
         )
 

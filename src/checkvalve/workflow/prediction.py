@@ -57,18 +57,15 @@ __all__ = [
 
 _CC = 1e6  # m^3 -> cm^3
 
-#: prediction name -> (label, unit, how to read it from a SimulationResult, unrounded)
+#: prediction name -> (label, unit, how to read it, unrounded, from a cyclic steady state's metrics (SI, at least
+#: :func:`~checkvalve.simulation.metrics.flow_metrics`) and the displaced volume per revolution [m^3])
 PREDICTIONS: dict[str, tuple[str, str, Callable]] = {
-    "delivery": ("delivery per revolution", "cc/rev", lambda r: _CC * r.metrics["delivery_m3"]),
-    "volumetric_efficiency": (
-        "volumetric efficiency",
-        "%",
-        lambda r: 100.0 * r.metrics["delivery_m3"] / r.displaced_volume,
-    ),
-    "backflow_inlet": ("inlet backflow", "cc/rev", lambda r: _CC * r.metrics["backflow_m3"]["inlet"]),
-    "backflow_delivery": ("delivery backflow", "cc/rev", lambda r: _CC * r.metrics["backflow_m3"]["delivery"]),
-    "closes_inlet": ("inlet valve closes", "deg ATDC", lambda r: r.metrics["valve_timing"]["inlet"].closes),
-    "closes_delivery": ("delivery valve closes", "deg ATDC", lambda r: r.metrics["valve_timing"]["delivery"].closes),
+    "delivery": ("delivery per revolution", "cc/rev", lambda m, vd: _CC * m["delivery_m3"]),
+    "volumetric_efficiency": ("volumetric efficiency", "%", lambda m, vd: 100.0 * m["delivery_m3"] / vd),
+    "backflow_inlet": ("inlet backflow", "cc/rev", lambda m, vd: _CC * m["backflow_m3"]["inlet"]),
+    "backflow_delivery": ("delivery backflow", "cc/rev", lambda m, vd: _CC * m["backflow_m3"]["delivery"]),
+    "closes_inlet": ("inlet valve closes", "deg ATDC", lambda m, vd: m["valve_timing"]["inlet"].closes),
+    "closes_delivery": ("delivery valve closes", "deg ATDC", lambda m, vd: m["valve_timing"]["delivery"].closes),
 }
 _Z95 = 1.959963984540054
 _BOOTSTRAP = 200
@@ -108,13 +105,15 @@ def _moved(pset: ParameterSet, groups: Sequence[CalibratedGroup], shifts: Sequen
     return {k: flat[k] * math.exp(dk) if is_log[k] else flat[k] + dk for k, dk in theta.items()}
 
 
-def prediction_values(result) -> dict[str, float | None]:
-    """The predicted quantities of one cyclic steady state (a ``SimulationResult``), unrounded.
+def prediction_values(metrics: dict, displaced: float) -> dict[str, float | None]:
+    """The predicted quantities of one cyclic steady state, unrounded.
 
     Parameters
     ----------
-    result : SimulationResult
-        A cyclic steady state of the pump.
+    metrics : dict
+        Its metrics (a ``SimulationResult``'s, or :meth:`PumpSimulator.steady_metrics`'s), SI.
+    displaced : float
+        The volume the piston displaces per revolution [m^3].
 
     Returns
     -------
@@ -122,7 +121,10 @@ def prediction_values(result) -> dict[str, float | None]:
         By name of :data:`PREDICTIONS`, the value in that entry's unit (cc/rev, %, deg ATDC); ``None``
         where the quantity does not exist (e.g. a valve that never closes).
     """
-    return {name: (None if (v := read(result)) is None else float(v)) for name, (_, _, read) in PREDICTIONS.items()}
+    return {
+        name: (None if (v := read(metrics, displaced)) is None else float(v))
+        for name, (_, _, read) in PREDICTIONS.items()
+    }
 
 
 # ----------------------------------------------------------------------------------------------
@@ -141,16 +143,15 @@ def _steady(pset: ParameterSet, condition, z0, vo_area, settings=None, jacobian=
     from checkvalve.simulation import PumpSimulator
 
     try:
-        result = PumpSimulator(pset, settings).steady_state(
-            condition, z_guess=z0, vo_guess=vo_area, jacobian_guess=jacobian
-        )
+        sim = PumpSimulator(pset, settings)
+        periodic, metrics = sim.steady_metrics(condition, z_guess=z0, vo_guess=vo_area, jacobian_guess=jacobian)
     except SolverError as exc:
         return str(exc), True
     except CheckvalveError as exc:  # e.g. coefficients for which the valve-flow equation has no unique root
         return str(exc), False
-    if not result.periodic.converged:
+    if not periodic.converged:
         return "periodic solution not converged", True
-    return prediction_values(result), False
+    return prediction_values(metrics, sim.displaced_volume), False
 
 
 def solve_points(task: tuple) -> list[tuple[dict | str, bool]]:
@@ -416,7 +417,7 @@ def propagate_to_predictions(
         res = per_condition[c.name]
         gum_res, mc_res = res[: len(gum_pts)], res[len(gum_pts) :]
         failures = [r for r in res if isinstance(r, str)]
-        y0s = prediction_values(nominal[c.name])
+        y0s = prediction_values(nominal[c.name].metrics, nominal[c.name].displaced_volume)
         predictions = {}
         for name in PREDICTIONS:
             y0 = y0s[name]

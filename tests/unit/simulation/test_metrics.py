@@ -38,3 +38,15 @@ def test_valve_that_never_opens_or_never_reaches_the_stop():
     assert (t.opens, t.closes, t.openings) == (None, None, 0)
     t = valve_timing(ANGLE, lift(40.0, 200.0, peak=5e-4), 1e-3)
     assert t.opens is not None and t.reaches_stop is None and t.leaves_stop is None
+
+
+def test_steady_metrics_are_steady_states_without_the_output_based_ones(simulator, baseline):
+    """The Monte Carlo path (no outputs on the grid) solves the same periodic state and reads the same volumes,
+    pressures and timing, to the bit: it is the same solve without the outputs."""
+    periodic, metrics = simulator.steady_metrics(baseline.condition)
+    assert periodic.converged
+    np.testing.assert_array_equal(periodic.z0, baseline.periodic.z0)
+    output_based = {"max_reynolds", "max_pressure_force_n", "force_budget_n", "force_budget_open_n"}
+    assert set(metrics) == set(baseline.metrics) - output_based
+    for key, value in metrics.items():
+        assert value == baseline.metrics[key], key

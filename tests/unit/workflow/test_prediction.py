@@ -110,7 +110,7 @@ def test_a_failed_solve_is_repeated_tighter_then_reported_never_dropped_silently
     from checkvalve.simulation import PumpSimulator, SolverSettings
     from checkvalve.workflow.prediction import RETRY_TIGHTENING, solve_points
 
-    real = PumpSimulator.steady_state
+    real = PumpSimulator.steady_metrics
     default_reltol = SolverSettings().reltol
 
     def flaky(self, condition, **kwargs):
@@ -119,7 +119,7 @@ def test_a_failed_solve_is_repeated_tighter_then_reported_never_dropped_silently
             raise SolverError(f"CVODES failed at k_seat {k:g}")
         return real(self, condition, **kwargs)
 
-    monkeypatch.setattr(PumpSimulator, "steady_state", flaky)
+    monkeypatch.setattr(PumpSimulator, "steady_metrics", flaky)
     c, z0, vo = baseline.condition, baseline.periodic.z0, baseline.periodic.vo_area
     key = "valve.delivery.k_seat"
     points = [{key: pset.delivery.k_seat * 1.01}, {key: pset.delivery.k_seat * 3}, {key: -1.0}]
