@@ -6,7 +6,7 @@ tighter than this):
 
 - **own Jacobian** (before): :func:`checkvalve.workflow.prediction.solve_points` without a Jacobian:
   each cyclic steady state computes its sensitivities (about three revolutions' worth) at its start;
-- **nominal's Jacobian** (the report's Monte Carlo draws now): the same with the nominal's
+- **nominal's Jacobian** (the report's Monte Carlo draws and GUM points now): the same with the nominal's
   (:func:`checkvalve.simulation.periodic.slow_jacobian` at the nominal periodic state), recomputed only
   if the iteration stops converging fast.
 

@@ -17,7 +17,7 @@ independent of each other, so the GUM variance of a prediction is the sum of the
   the nominal periodic state and the nominal's slow-direction Jacobian) by whichever executor is given;
   2.5 % and 97.5 % quantiles.
 - **GUM**: central differences along the principal directions of every ``Sigma_g`` with steps of one
-  standard deviation (each solve with its own Jacobian); ``y +- 1.96 u``; compared with the Monte Carlo
+  standard deviation (each solve warm-started as a draw is); ``y +- 1.96 u``; compared with the Monte Carlo
   interval by JCGM 101 section 8.
 
 The numbers depend on the seed and on nothing else: the draws are made here, and every solve starts
@@ -196,7 +196,7 @@ def nominal_state(task: tuple):
     -------
     tuple
         ``(SimulationResult, jacobian)``, the Jacobian as :func:`checkvalve.simulation.periodic.slow_jacobian`
-        gives it (the Monte Carlo draws' ``jacobian_guess``).
+        gives it (every GUM point's and Monte Carlo draw's ``jacobian_guess``).
 
     Raises
     ------
@@ -394,16 +394,16 @@ def propagate_to_predictions(
     nominal = {c.name: solved[c.name][0] for c in conditions}
     draws = _draws(groups, samples, seed)
     gum_pts = _gum_points(groups)
-    # the GUM points (differences of two solves one sd apart) each find their own Jacobian, as a nominal
-    # solve does; the Monte Carlo draws start from the nominal's (the same tolerances, a third of the work)
-    gum_points, mc_points = [_moved(pset, groups, s) for _, s in gum_pts], [_moved(pset, groups, s) for s in draws]
+    # every point (the GUM points one sd apart, then the Monte Carlo draws) starts from the nominal's periodic
+    # state and slow-direction Jacobian: as close to the solution as a point's own Jacobian gets, at a third
+    # of the work (benchmarks/bench_mc_warm_start.py)
+    points = [_moved(pset, groups, s) for _, s in gum_pts] + [_moved(pset, groups, s) for s in draws]
     tasks, owners = [], []
     for c in conditions:
-        r = nominal[c.name]
-        for points, jacobian in ((gum_points, None), (mc_points, solved[c.name][1])):
-            for i in range(0, len(points), batch):
-                tasks.append((pset, c, points[i : i + batch], r.periodic.z0, r.periodic.vo_area, jacobian))
-                owners.append(c.name)
+        r, jacobian = solved[c.name]
+        for i in range(0, len(points), batch):
+            tasks.append((pset, c, points[i : i + batch], r.periodic.z0, r.periodic.vo_area, jacobian))
+            owners.append(c.name)
     results = _run(executor, tasks, progress)
     per_condition: dict[str, list] = {c.name: [] for c in conditions}
     retried: dict[str, int] = dict.fromkeys(per_condition, 0)
