@@ -183,9 +183,9 @@ def _push(x, dP, pset: ParameterSet) -> np.ndarray:
 
 def _record(sim: PumpSimulator, cond: OperatingCondition, valve: str):
     """Cyclic steady state and three noise-free revolutions at 10 kHz (two complete ones for the fit)."""
-    ss = sim.steady_state(cond)
-    tr = sim.traces(cond, ss.periodic.z0, 3, vo_area=ss.periodic.vo_area, sample_rate=SAMPLE_RATE)
-    return ss, tr
+    periodic, metrics = sim.steady_metrics(cond)
+    tr = sim.traces(cond, periodic.z0, 3, vo_area=periodic.vo_area, sample_rate=SAMPLE_RATE)
+    return periodic, metrics, tr
 
 
 def _margins(tr, valve: str, pset: ParameterSet, settings: ContactSettings, threshold: float):
@@ -265,11 +265,11 @@ def candidate_information(
     info, windows, samples, margins, lift, status = np.zeros((p, p)), {}, {}, {}, None, "ok"
     vo = load = None
     try:
-        ss, tr = _record(sim, cond, valve)
-        vo, load = ss.periodic.vo_area, ss.metrics["load_pressure_pa"]["mean"] / 1e6
+        periodic, metrics, tr = _record(sim, cond, valve)
+        vo, load = periodic.vo_area, metrics["load_pressure_pa"]["mean"] / 1e6
         margins, lift = _margins(tr, valve, pset, settings, threshold)
-        if not ss.periodic.converged:
-            status = f"the cyclic steady state did not converge (mismatch {ss.periodic.mismatch:.2g})"
+        if not periodic.converged:
+            status = f"the cyclic steady state did not converge (mismatch {periodic.mismatch:.2g})"
         else:
             two, windows, n2 = _information(tr, valve, pset, free, settings, theta, (0, 1))
             one, _, _ = _information(tr, valve, pset, free, settings, theta, (1,))
@@ -343,8 +343,8 @@ def planned_traces(design, seed: int, pset: ParameterSet | None = None, paper: b
         fixed = {"load_pressure_mean": level * 1e6} if level else {"vo_area": c.vo_area_m2}
         speed, charge = c.speed_rpm * math.pi / 30.0, c.charge_pressure_mpa * 1e6
         cond = OperatingCondition(c.name, c.name, speed=speed, charge_pressure=charge, **fixed)
-        ss = sim.steady_state(cond)
-        tr = sim.traces(cond, ss.periodic.z0, n + 1, vo_area=ss.periodic.vo_area, sample_rate=design.sample_rate_hz)
+        periodic, _ = sim.steady_metrics(cond)
+        tr = sim.traces(cond, periodic.z0, n + 1, vo_area=periodic.vo_area, sample_rate=design.sample_rate_hz)
         keep = tr.channels["time"] <= (n + 0.5) * cond.period  # exactly n complete revolutions
         ch = {k: v[keep] for k, v in tr.channels.items()}
         size = ch["time"].size
