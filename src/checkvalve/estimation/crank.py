@@ -16,7 +16,7 @@ import numpy as np
 
 from checkvalve.errors import DatasetError
 from checkvalve.estimation.least_squares import fit_curve
-from checkvalve.physics.kinematics import piston_displacement
+from checkvalve.physics.kinematics import cylinder_volume_rate, piston_displacement
 
 __all__ = ["CrankFit", "fit_crank"]
 
@@ -145,8 +145,17 @@ def fit_crank(time: np.ndarray, piston: np.ndarray, r: float, l: float, rpm_hint
     def model(tt, p):
         return p[2] + piston_displacement(p[0] * (tt - t_ref) + p[1], r, l)
 
+    def jacobian(tt, p):  # ds/dtheta is Eq. (4)'s volume rate per unit piston area and speed
+        slope = cylinder_volume_rate(p[0] * (tt - t_ref) + p[1], 1.0, 1.0, r, l)
+        return np.column_stack([slope * (tt - t_ref), slope, np.ones_like(tt)])
+
     fit = fit_curve(
-        model, t, s, [omega0, (phi0 + omega0 * t_ref) % (2 * math.pi), s.min()], names=("omega", "phase", "offset")
+        model,
+        t,
+        s,
+        [omega0, (phi0 + omega0 * t_ref) % (2 * math.pi), s.min()],
+        names=("omega", "phase", "offset"),
+        model_jacobian=jacobian,
     )
     if not fit.success:
         raise DatasetError(f"{where}: the crank kinematics could not be fitted to piston_position ({fit.message})")
