@@ -125,28 +125,27 @@ def _needed(infos, prior, theta, bounds, z, idx, budget) -> tuple[int | None, np
 
 
 def _rescue_stop(cond, valve, pset, settings, free) -> tuple[float | None, DesignCandidate | None]:
-    """The largest stop height (steps down, then bisection, re-simulating ``cond``) with firm stop contact."""
+    """The largest stop height (steps down, then bisection, re-simulating ``cond``) with firm stop contact, and
+    the candidate there (the search itself only looks for windows)."""
     x0 = pset.valve(valve).x_stop
 
-    def trial(xs):
+    def trial(xs, information=False):
         p2 = with_values(pset, {f"valve.{valve}.x_stop": xs}, "design: x_stop search")
-        c = candidate_information(cond, valve, p2, free, settings)
+        c = candidate_information(cond, valve, p2, free, settings, information=information)
         return c if c.status == "ok" and c.windows["stop"] > 0 else None
 
-    hi, found = x0, None
+    hi, lo = x0, None
     for f in (0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3):
-        found = trial(f * x0)
-        if found is not None:
+        if trial(f * x0) is not None:
             lo = f * x0
             break
         hi = f * x0
-    if found is None:
+    if lo is None:
         return None, None
     for _ in range(3):  # to under 1.5 % of x_stop
         mid = 0.5 * (lo + hi)
-        c = trial(mid)
-        lo, hi, found = (mid, hi, c) if c is not None else (lo, mid, found)
-    return lo, found
+        lo, hi = (mid, hi) if trial(mid) is not None else (lo, mid)
+    return lo, trial(lo, information=True)
 
 
 def _none_because(contact, names, idx, cands, conds, valve, pset, settings, prior, theta, bounds, z, free) -> str:

@@ -206,21 +206,26 @@ def _psd(M: np.ndarray) -> np.ndarray:
     return (V * np.clip(lam, 0.0, None)) @ V.T
 
 
-def _information(tr, valve, pset, free, settings, theta, revolutions) -> tuple[np.ndarray, dict, dict]:
-    """Data information of the record's ``revolutions`` (seating eliminated), windows and samples per contact."""
+def _experiment(tr, valve, pset, settings, revolutions):
+    """The record's ``revolutions`` prepared as the fit prepares them, and its windows and samples per contact."""
     e = prepare_experiment(tr, valve, pset, replace(settings, revolutions=revolutions), "candidate")
+    count = {c: sum(w.contact == c for w in e.windows) for c in CONTACTS}
+    samples = {c: sum(w.intervals + 1 for w in e.windows if w.contact == c) for c in CONTACTS}
+    return e, count, samples
+
+
+def _information(e, valve, pset, free, settings, theta) -> np.ndarray:
+    """Data information of a prepared record (seating eliminated)."""
     wanted = {n.rsplit("_", 1)[-1] for n in free}
     shared = any(n.rsplit("_", 1)[-1] not in CONTACTS for n in free)
     windows = tuple(w for w in e.windows if shared or w.contact in wanted)
-    count = {c: sum(w.contact == c for w in e.windows) for c in CONTACTS}
-    samples = {c: sum(w.intervals + 1 for w in e.windows if w.contact == c) for c in CONTACTS}
     if not windows:
-        return np.zeros((len(free), len(free))), count, samples
+        return np.zeros((len(free), len(free)))
     prob = build_problem([replace(e, windows=windows)], pset, valve, free, settings)
     cov = covariance(prob, prob.w0_builder(theta))
     if not np.all(np.isfinite(cov)):
         raise DatasetError("the contact fit's KKT matrix is singular at this condition")
-    return np.linalg.inv(0.5 * (cov + cov.T)) - np.diag(1.0 / prob.prior_sigma**2), count, samples
+    return np.linalg.inv(0.5 * (cov + cov.T)) - np.diag(1.0 / prob.prior_sigma**2)
 
 
 def candidate_information(
@@ -230,6 +235,7 @@ def candidate_information(
     free: Sequence[str],
     settings: ContactSettings,
     sim: PumpSimulator | None = None,
+    information: bool = True,
 ) -> DesignCandidate:
     """Simulate one condition and compute the contact fit's information of one revolution there.
 
@@ -247,6 +253,9 @@ def candidate_information(
         The fit's settings; ``position_sigma`` and ``pressure_sigma`` must be given [m, Pa].
     sim : PumpSimulator or None, optional
         A simulator of ``pset`` to reuse.
+    information : bool, optional
+        False: only the windows, margins and lift (the information left at zero), e.g. to search for a
+        condition with windows of some contact.
 
     Returns
     -------
@@ -258,7 +267,7 @@ def candidate_information(
     sim = sim or PumpSimulator(pset)
     p = len(free)
     threshold = settings.margin_sigmas * settings.pressure_sigma * circle_area(pset.disc.d_valve)
-    theta = true_theta(pset, valve, free)
+    args = (valve, pset, free, settings, true_theta(pset, valve, free))
     lo, hi = vo_area_plausible_range()
     target = None if cond.load_pressure_mean is None else cond.load_pressure_mean / 1e6
     fields = dict(name=cond.name, speed_rpm=cond.speed_rpm, charge_pressure_mpa=cond.charge_pressure / 1e6)
@@ -271,10 +280,11 @@ def candidate_information(
         if not periodic.converged:
             status = f"the cyclic steady state did not converge (mismatch {periodic.mismatch:.2g})"
         else:
-            two, windows, n2 = _information(tr, valve, pset, free, settings, theta, (0, 1))
-            one, _, _ = _information(tr, valve, pset, free, settings, theta, (1,))
-            info = _psd(two - one)
+            e2, windows, n2 = _experiment(tr, valve, pset, settings, (0, 1))
             samples = {c: n2[c] / 2.0 for c in n2}
+            if information:
+                e1 = _experiment(tr, valve, pset, settings, (1,))[0]
+                info = _psd(_information(e2, *args) - _information(e1, *args))
     except DatasetError as exc:
         status = "no window of firm contact" if "never in firm contact" in str(exc) else f"{exc}"
     except CheckvalveError as exc:
