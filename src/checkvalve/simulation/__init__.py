@@ -1,7 +1,7 @@
 """Transient runs, the cyclic steady state and its metrics."""
 
 from checkvalve.simulation.integrate import Revolution, RevolutionIntegrator
-from checkvalve.simulation.metrics import ValveTiming, revolution_metrics, valve_timing
+from checkvalve.simulation.metrics import ValveTiming, flow_metrics, revolution_metrics, valve_timing
 from checkvalve.simulation.periodic import PeriodicSolution, cyclic_steady_state, initial_guess
 from checkvalve.simulation.settings import SolverSettings, apply_solver_settings
 from checkvalve.simulation.simulator import PumpSimulator, SimulationResult, rest_state
@@ -16,6 +16,7 @@ __all__ = [
     "ValveTiming",
     "apply_solver_settings",
     "cyclic_steady_state",
+    "flow_metrics",
     "initial_guess",
     "rest_state",
     "revolution_metrics",
