@@ -23,8 +23,10 @@ of ``z`` with the band n standard normal values give the latter (``WIDE``: the i
   Monte Carlo with the coefficients drawn Gaussian in (B, C) or in (ln B, ln C), and by the parametric
   bootstrap (benches drawn from the fitted curve with the bench's noise, refitted: the estimator's own
   sampling distribution). The route that matches the bootstrap is the right one for the Cd group.
-- ``contact``: per valve and seat value (Table 1's k_seat and c_seat times 0.5, 1, 2), noise seeds of
-  ``--revolutions`` (2) SYNTHETIC complete revolutions at baseline (3 um on positions, 3 kPa on each pressure;
+- ``contact``: per valve (``--valves``, both) and seat value (``--factors``: Table 1's k_seat and c_seat times
+  0.5, 1, 2), noise seeds of ``--revolutions`` (2) SYNTHETIC complete revolutions at each of ``--conditions``
+  (baseline; one record each, fitted jointly as the report's recipes fit their three files; the j-th record's
+  noise seeded ``[seed, j]``, the first's ``seed``) (3 um on positions, 3 kPa on each pressure;
   with ``--seating UM`` each window's seating off by its own load-proportional error of that sd, drawn with
   seed ``[seed, 1]``), fitted with k_seat and c_seat free as ``calibrate contact`` fits (the seating
   repeatability estimated from the windows' scatter); Wald intervals in ``ln`` with Student's t at the
@@ -33,7 +35,8 @@ of ``z`` with the band n standard normal values give the latter (``WIDE``: the i
   on ``--workers`` (2) processes.
 
 Run: ``python benchmarks/bench_coverage.py [--only cd|prediction|routes|contact] [--quick] [--benches N]
-[--first-seed S] [--profiles] [--revolutions N] [--seating UM] [--workers N] [--write PATH]``. ``--quick``
+[--first-seed S] [--profiles] [--revolutions N] [--seating UM] [--workers N] [--conditions NAME ...]
+[--valves inlet|delivery ...] [--factors X ...] [--write PATH]``. ``--quick``
 (what CI runs): 40 benches for ``cd``, 12 for ``prediction``, no routes or contact; the defaults: 400, 60, 100 draws
 and 50 seeds per case.
 
@@ -416,24 +419,30 @@ CONTACT_FREE = ("k_seat", "c_seat")
 
 
 @functools.cache
-def _contact_case(valve: str, factor: float, revolutions: int):
-    """A contact case's parameter set, its true seat values and its clean SYNTHETIC traces (one revolution
-    more than fitted: the fit keeps the complete ones), computed once per process."""
+def _contact_case(valve: str, factor: float, revolutions: int, conditions: tuple[str, ...]):
+    """A contact case's parameter set, its true seat values and its clean SYNTHETIC traces, one record per
+    condition (one revolution more than fitted: the fit keeps the complete ones), computed once per process."""
     from checkvalve.parameters import load_condition, load_parameters, with_values
     from checkvalve.simulation import PumpSimulator
 
-    base, condition = load_parameters(), load_condition("baseline")
+    base = load_parameters()
     keys = {n: f"valve.{valve}.{n}" for n in CONTACT_FREE}
     flat = base.flat()
     pset = with_values(base, {k: flat[k] * factor for k in keys.values()}, "coverage study")
     truth = {n: pset.flat()[k] for n, k in keys.items()}
     sim = PumpSimulator(pset)
-    ss = sim.steady_state(condition)
-    return pset, truth, sim.traces(condition, ss.periodic.z0, revolutions + 1, vo_area=ss.periodic.vo_area)
+    records = []
+    for condition in map(load_condition, conditions):
+        ss = sim.steady_state(condition)
+        records.append(sim.traces(condition, ss.periodic.z0, revolutions + 1, vo_area=ss.periodic.vo_area))
+    return pset, truth, records
 
 
-def _contact_fit(valve: str, factor: float, seed: int, revolutions: int, seating: float, profiles: bool):
-    """One experiment of the contact study: ``seed``'s noise on the case's clean traces, fitted.
+def _contact_fit(
+    valve: str, factor: float, seed: int, revolutions: int, seating: float, profiles: bool, conditions: tuple[str, ...]
+):
+    """One experiment of the contact study: ``seed``'s noise on the case's clean records (the first record's
+    generator seeded with ``seed``, the j-th with ``[seed, j]``), fitted jointly.
 
     Returns
     -------
@@ -446,15 +455,17 @@ def _contact_fit(valve: str, factor: float, seed: int, revolutions: int, seating
     from checkvalve.estimation import contact as cf
     from checkvalve.estimation.contact.experiment import with_seating_errors
 
-    pset, truth, clean = _contact_case(valve, factor, revolutions)
+    pset, truth, records = _contact_case(valve, factor, revolutions, conditions)
     settings = cf.ContactSettings()
-    noisy = with_noise(clean, seed)  # 3 um on positions, 3 kPa on each pressure
     t0 = time.perf_counter()
     try:
-        e = cf.prepare_experiment(noisy, valve, pset, settings, f"seed {seed}")
-        errors = np.random.default_rng([seed, 1]).normal(0.0, seating * 1e-6, len(e.windows))
-        e = with_seating_errors(e, pset, valve, errors)
-        fit = cf.fit_contact([e], pset, valve, CONTACT_FREE, settings, profiles=profiles)
+        experiments = []
+        for j, clean in enumerate(records):
+            noisy = with_noise(clean, [seed, j] if j else seed)  # 3 um on positions, 3 kPa on each pressure
+            e = cf.prepare_experiment(noisy, valve, pset, settings, f"seed {seed}, {conditions[j]}")
+            errors = np.random.default_rng([seed, 1, j] if j else [seed, 1]).normal(0.0, seating * 1e-6, len(e.windows))
+            experiments.append(with_seating_errors(e, pset, valve, errors))
+        fit = cf.fit_contact(experiments, pset, valve, CONTACT_FREE, settings, profiles=profiles)
     except Exception:  # noqa: BLE001 - counted: a failed fit is a finding of the study
         return None
     out = {"time": time.perf_counter() - t0}
@@ -473,10 +484,19 @@ def _contact_fit(valve: str, factor: float, seed: int, revolutions: int, seating
 
 
 def contact(
-    seeds: int, first_seed: int, profiles: bool = False, revolutions: int = 2, seating: float = 0.0, workers: int = 2
+    seeds: int,
+    first_seed: int,
+    profiles: bool = False,
+    revolutions: int = 2,
+    seating: float = 0.0,
+    workers: int = 2,
+    conditions: tuple[str, ...] = ("baseline",),
+    valves: tuple[str, ...] = ("inlet", "delivery"),
+    factors: tuple[float, ...] = SEAT_FACTORS,
 ) -> CoverageStudy:
     """The ``contact`` study: per valve and seat value, noise seeds of ``revolutions`` SYNTHETIC complete
-    revolutions at baseline (Table 1 otherwise, 3 um on positions and 3 kPa on each pressure, white; with
+    revolutions at each of ``conditions`` (one record each, fitted jointly as the report's recipes fit their
+    three files; Table 1 otherwise, 3 um on positions and 3 kPa on each pressure, white; with
     ``seating`` [um], each window's seating off by its own load-proportional error of that sd), fitted as
     ``calibrate contact`` fits with k_seat and c_seat free; Wald intervals in ``ln`` (the fit's coordinates,
     Student's t with the estimate's degrees of freedom), and with ``profiles`` the profile-likelihood
@@ -487,15 +507,15 @@ def contact(
     settings = cf.ContactSettings()
     summary = (
         f"contact: {seeds} noise seeds ({first_seed}-{first_seed + seeds - 1}) per valve and seat (k_seat and c_seat "
-        f"x {', '.join(f'{f:g}' for f in SEAT_FACTORS)} of Table 1), {revolutions} SYNTHETIC revolution(s) at "
-        f"baseline, 3 um / 3 kPa noise, seating errors of {seating:g} um sd per window; k_seat, c_seat "
-        f"free; Wald 95 % in ln{', and profile' if profiles else ''}"
+        f"x {', '.join(f'{f:g}' for f in factors)} of Table 1; {', '.join(valves)}), {revolutions} SYNTHETIC "
+        f"revolution(s) at {' + '.join(conditions)}, 3 um / 3 kPa noise, seating errors of {seating:g} um sd per "
+        f"window; k_seat, c_seat free; Wald 95 % in ln{', and profile' if profiles else ''}"
     )
     print(summary)
     started = time.perf_counter()
-    cases = [(valve, factor) for valve in ("inlet", "delivery") for factor in SEAT_FACTORS]
+    cases = [(valve, factor) for valve in valves for factor in factors]
     seed_range = range(first_seed, first_seed + seeds)
-    runs = [(v, f, seed, revolutions, seating, profiles) for v, f in cases for seed in seed_range]
+    runs = [(v, f, seed, revolutions, seating, profiles, conditions) for v, f in cases for seed in seed_range]
     # every case's fits in one pool (no core idles between cases), forked as the study's first run was
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
         fits = list(pool.map(_contact_fit, *zip(*runs, strict=True)))
@@ -523,6 +543,7 @@ def contact(
                 "parameter": n,
                 "seat_factor": f"{factor:g}",
                 "revolutions": f"{revolutions}",
+                "conditions": "+".join(conditions),
                 "seating_um": f"{seating:g}",
             }
             z, wald, profile, verdict = (np.array([f[n][k] for f in done]) for k in range(4))
@@ -578,6 +599,17 @@ def main(argv=None) -> None:
     )
     ap.add_argument("--workers", type=_positive, default=2, help="contact: processes that fit (default 2)")
     ap.add_argument(
+        "--conditions",
+        nargs="+",
+        choices=("baseline", "high_pressure", "high_speed"),
+        default=["baseline"],
+        help="contact: the operating conditions, one record each, fitted jointly (default baseline)",
+    )
+    ap.add_argument("--valves", nargs="+", choices=("inlet", "delivery"), default=["inlet", "delivery"])
+    ap.add_argument(
+        "--factors", nargs="+", type=float, default=list(SEAT_FACTORS), help="contact: seat values x Table 1's"
+    )
+    ap.add_argument(
         "--write",
         type=Path,
         metavar="PATH",
@@ -593,7 +625,17 @@ def main(argv=None) -> None:
         if args.only not in (None, name) or not n:
             continue
         result = (
-            study(n, args.first_seed, args.profiles, args.revolutions, args.seating, args.workers)
+            study(
+                n,
+                args.first_seed,
+                args.profiles,
+                args.revolutions,
+                args.seating,
+                args.workers,
+                tuple(args.conditions),
+                tuple(args.valves),
+                tuple(args.factors),
+            )
             if name == "contact"
             else study(n, args.first_seed)
         )
