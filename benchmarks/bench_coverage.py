@@ -66,7 +66,9 @@ import numpy as np
 from scipy import stats
 
 from checkvalve import __version__
+from checkvalve.choices import VALVES
 from checkvalve.io.output import utc_now
+from checkvalve.parameters import condition_names
 from checkvalve.report.coverage import CoverageQuantity, CoverageStudy, load_coverage, write_coverage_studies
 
 REPO = Path(__file__).resolve().parents[1]
@@ -586,6 +588,14 @@ def _positive(text: str) -> int:
     return n
 
 
+def _factor(text: str) -> float:
+    """An argparse type: a finite number above 0 (a multiple of a Table 1 value)."""
+    x = float(text)
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number above 0, not {text}")
+    return x
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", choices=sorted(SECTIONS), help="run one study (default: all)")
@@ -601,13 +611,15 @@ def main(argv=None) -> None:
     ap.add_argument(
         "--conditions",
         nargs="+",
-        choices=("baseline", "high_pressure", "high_speed"),
+        choices=condition_names(),
         default=["baseline"],
         help="contact: the operating conditions, one record each, fitted jointly (default baseline)",
     )
-    ap.add_argument("--valves", nargs="+", choices=("inlet", "delivery"), default=["inlet", "delivery"])
     ap.add_argument(
-        "--factors", nargs="+", type=float, default=list(SEAT_FACTORS), help="contact: seat values x Table 1's"
+        "--valves", nargs="+", choices=VALVES, default=list(VALVES), help="contact: the valves (default both)"
+    )
+    ap.add_argument(
+        "--factors", nargs="+", type=_factor, default=list(SEAT_FACTORS), help="contact: seat values x Table 1's"
     )
     ap.add_argument(
         "--write",
