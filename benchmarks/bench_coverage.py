@@ -36,7 +36,7 @@ of ``z`` with the band n standard normal values give the latter (``WIDE``: the i
 
 Run: ``python benchmarks/bench_coverage.py [--only cd|prediction|routes|contact] [--quick] [--benches N]
 [--first-seed S] [--profiles] [--revolutions N] [--seating UM] [--workers N] [--conditions NAME ...]
-[--valves inlet|delivery ...] [--factors X ...] [--write PATH]``. ``--quick``
+[--valves inlet|delivery ...] [--factors X ...] [--section contact|contact_shipped] [--write PATH]``. ``--quick``
 (what CI runs): 40 benches for ``cd``, 12 for ``prediction``, no routes or contact; the defaults: 400, 60, 100 draws
 and 50 seeds per case.
 
@@ -69,7 +69,13 @@ from checkvalve import __version__
 from checkvalve.choices import VALVES
 from checkvalve.io.output import utc_now
 from checkvalve.parameters import condition_names
-from checkvalve.report.coverage import CoverageQuantity, CoverageStudy, load_coverage, write_coverage_studies
+from checkvalve.report.coverage import (
+    CONTACT_SECTIONS,
+    CoverageQuantity,
+    CoverageStudy,
+    load_coverage,
+    write_coverage_studies,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 #: Reynolds numbers at which the fitted Cd curve's interval is checked: inside the shipped bench's range
@@ -628,6 +634,12 @@ def main(argv=None) -> None:
         help="also write each study's numbers into this JSON summary, keeping the other studies' sections (the "
         "report's is src/checkvalve/report/data/coverage.json)",
     )
+    ap.add_argument(
+        "--section",
+        choices=CONTACT_SECTIONS,
+        help="contact: write the study under this section (default contact; contact_shipped: the regime the "
+        "report's recipes fit, which the page shows beside it)",
+    )
     args = ap.parse_args(argv)
     command = shlex.join(["python", "benchmarks/bench_coverage.py", *(sys.argv[1:] if argv is None else argv)])
     if args.write is not None:
@@ -654,6 +666,8 @@ def main(argv=None) -> None:
         if args.write is not None and result is not None:  # written after each study: a later one may fail
             commit, modified = _checkout(args.write)
             result = replace(result, command=command, commit=commit, modified=modified)
+            if name == "contact" and args.section:
+                result = replace(result, name=args.section)
             write_coverage_studies(args.write, [result])
             print(f"  wrote the {name} section of {args.write}")
 

@@ -1,13 +1,13 @@
 """What the coverage studies measured: the summary that ``benchmarks/bench_coverage.py --write`` writes and
 the report reads (``data/coverage.json`` in this package is the shipped one).
 
-Each study (``cd``, ``prediction``, ``contact``) checks one estimator on SYNTHETIC experiments with a known
-truth: per estimated quantity, how many experiments' 95 % intervals held the truth (with the exact
-Clopper-Pearson interval of that coverage and the band a true 95 % gives with that many experiments), and
-the mean and standard deviation of ``z = (estimate - truth) / standard error`` (with the band n standard
-normal values give the latter). The numbers are computed by the benchmark; this module only declares the
-file, reads it and merges a study's section into it (:func:`write_coverage_studies`), so the studies can be
-run separately.
+Each study (``cd``, ``prediction``, ``contact``, and ``contact_shipped``: the contact study in the shipped
+regime) checks one estimator on SYNTHETIC experiments with a known truth: per estimated quantity, how many
+experiments' 95 % intervals held the truth (with the exact Clopper-Pearson interval of that coverage and the
+band a true 95 % gives with that many experiments), and the mean and standard deviation of ``z = (estimate -
+truth) / standard error`` (with the band n standard normal values give the latter). The numbers are computed
+by the benchmark; this module only declares the file, reads it and merges a study's section into it
+(:func:`write_coverage_studies`), so the studies can be run separately.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ __all__ = [
     "SHIPPED_COVERAGE",
     "COVERAGE_VERDICTS",
     "SPREAD_VERDICTS",
+    "CONTACT_SECTIONS",
     "CoverageQuantity",
     "CoverageStudy",
     "CoverageSummary",
@@ -36,6 +37,10 @@ SHIPPED_COVERAGE = Path(__file__).resolve().parent / "data" / "coverage.json"
 COVERAGE_VERDICTS = ("ok", "LOW", "HIGH")
 #: the spread's verdicts: sd of z inside its chi-square band, below it (intervals too wide), above it
 SPREAD_VERDICTS = ("ok", "WIDE", "NARROW")
+#: the contact study's sections: ``contact`` (both valves, several seats, baseline records) and
+#: ``contact_shipped`` (the regime the report's recipes fit: the shipped seats, three conditions jointly); the
+#: page shows each that holds the fit's valve
+CONTACT_SECTIONS = ("contact", "contact_shipped")
 _WHAT = "coverage summary (benchmarks/bench_coverage.py --write)"
 
 

@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from checkvalve.display import digits_for
+from checkvalve.report.coverage import CONTACT_SECTIONS
 from checkvalve.report.html_coverage import coverage_note, coverage_of, no_coverage_note
 from checkvalve.report.html_design import design_section
 from checkvalve.report.html_pump import budgets_section, force_budget_section, predictions_section
@@ -217,15 +218,21 @@ def _contact(results: dict, stages: Mapping, root: Path) -> str:
 
 
 def _contact_coverage(coverage, fit) -> str:
-    """The contact study's quantities of this fit's valve and free parameters, and the parameters it lacks."""
-    study = coverage.study("contact") if coverage is not None else None
-    if study is None:
-        return coverage_note(coverage, "contact")  # the note that there is none
+    """The contact study's quantities of this fit's valve and free parameters, from each section of
+    :data:`~checkvalve.report.coverage.CONTACT_SECTIONS` that holds the valve, and the parameters they lack."""
     labels = {"valve": fit.valve, "parameter": tuple(fit.parameter_order)}
-    studied = {q.labels.get("parameter") for q in study.quantities if q.labels.get("valve") == fit.valve}
-    out = coverage_note(coverage, "contact", labels)
-    missing = [n for n in fit.parameter_order if n not in studied]
-    if studied and missing:
+    found = [coverage.study(n) for n in CONTACT_SECTIONS] if coverage is not None else []
+    held = {
+        s.name: {q.labels.get("parameter") for q in s.quantities if q.labels.get("valve") == fit.valve}
+        for s in found
+        if s
+    }
+    sections = [n for n, parameters in held.items() if parameters]
+    if not sections:
+        return coverage_note(coverage, "contact", labels)  # the note that there is none, or none for this valve
+    out = "".join(coverage_note(coverage, n, labels) for n in sections)
+    missing = [n for n in fit.parameter_order if not any(n in held[s] for s in sections)]
+    if missing:
         out += no_coverage_note(f"for {', '.join(missing)}: the contact study holds them at their true values")
     return out
 

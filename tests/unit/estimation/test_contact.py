@@ -57,6 +57,18 @@ def test_noise_free_traces_recover_the_identifiable_parameters(clean_delivery, p
     assert r.rms_residual < 0.1e-6
 
 
+def test_the_first_states_prior_leaves_noise_free_fits_and_their_uncertainty_alone(clean_delivery, pset):
+    # the prior's width is the parameter set's, not the unknowns': a width that moved with the stiffness
+    # informed the preload 150-fold beyond the data (its standard error 1.6 um against 0.24 mm)
+    free = ("k_seat", "c_seat", "x_preload")
+    with_prior = fit(clean_delivery, "delivery", PERFECT, free=free)
+    without = fit(clean_delivery, "delivery", dataclasses.replace(PERFECT, velocity_sigma=np.inf), free=free)
+    for name in free:
+        a, b = with_prior.estimate(name), without.estimate(name)
+        assert a.value == pytest.approx(b.value, rel=1e-3)
+        assert a.stderr == pytest.approx(b.stderr, rel=0.05)
+
+
 def test_the_fit_does_not_depend_on_its_numerical_choices(clean_delivery):
     base = fit(clean_delivery, "delivery", PERFECT)
     # the force margin that defines firm contact (3 vs 5 noise forces) and the substeps (2 vs 4)
@@ -217,6 +229,7 @@ def test_a_fit_the_model_cannot_describe_is_a_failure_with_its_numbers(pset):
     [
         ({"warm_max_iter": 0}, "ContactSettings.warm_max_iter: 0; expected a whole number >= 1"),
         ({"warm_mu_init": -1e-6}, "ContactSettings.warm_mu_init: -1e-06; expected a number > 0"),
+        ({"velocity_sigma": 0.0}, "ContactSettings.velocity_sigma: 0.0; expected a number > 0 [m/s]"),
         (
             {"ipopt_options": {"mumps_pivot_order": 6}},
             "ContactSettings.ipopt_options: {'mumps_pivot_order': 6}; expected",

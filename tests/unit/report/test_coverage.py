@@ -250,3 +250,22 @@ def test_a_contact_fit_shows_its_valves_parameters_and_names_those_the_study_doe
     seat_only = _contact_coverage(summary, SimpleNamespace(valve="inlet", parameter_order=("k_seat", "c_seat")))
     assert "no coverage study" not in seat_only and "inlet seat x 1: ln k_seat" in seat_only
     assert "has not been written" in _contact_coverage(CoverageSummary((_study("cd"),)), fit)
+
+
+def test_the_shipped_regime_section_shows_beside_the_contact_study_for_the_valves_it_holds():
+    from checkvalve.report.html import _contact_coverage
+
+    def q(name, valve, parameter):
+        return _quantity(name, labels={"valve": valve, "parameter": parameter})
+
+    contact = _study("contact", q("inlet seat x 1: ln c_seat (Wald)", "inlet", "c_seat"))
+    shipped = _study("contact_shipped", q("inlet seat x 1: c_seat (profile)", "inlet", "c_seat"))
+    summary = CoverageSummary((contact, shipped))
+    inlet = _contact_coverage(summary, SimpleNamespace(valve="inlet", parameter_order=("c_seat",)))
+    assert "of the contact estimator held" in inlet and "of the contact_shipped estimator held" in inlet
+    # the shipped regime holds no delivery quantity: the delivery's fit shows the contact study alone
+    delivery = _contact_coverage(summary, SimpleNamespace(valve="delivery", parameter_order=("c_seat",)))
+    assert "the contact study has no quantity for valve delivery" in delivery and "contact_shipped" not in delivery
+    only_shipped = CoverageSummary((_study("cd"), shipped))
+    html = _contact_coverage(only_shipped, SimpleNamespace(valve="inlet", parameter_order=("c_seat", "k_seat")))
+    assert "of the contact_shipped estimator held" in html and "for k_seat: the contact study holds them" in html

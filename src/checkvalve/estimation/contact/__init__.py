@@ -52,6 +52,7 @@ dynamics, which Newton-based IPOPT needs. Each window is a multiple-shooting seg
   test's tolerance). One seating cannot show its scatter: there ``seating_sigma`` (2 um) is assumed.
   Without any seating term, white noise would let thousands of samples average a 0.6 um deflection of
   a 1e9 N/m seat into a confident stiffness whether the seat is repeatable or not;
+- the window's first state has a prior (below);
 - IPOPT uses the exact Hessian of the Lagrangian from CasADi. Without the contact switch the window
   dynamics are only bilinear in the parameters and the states, and Newton converges in 10-20
   iterations; with the switch (or its smoothed form) the Hessian carries the contact's enormous
@@ -60,6 +61,25 @@ dynamics, which Newton-based IPOPT needs. Each window is a multiple-shooting seg
   dropped, also converges but linearly: hundreds of iterations on the stiff inlet seat.);
 - the unknowns start from a forward simulation of the same discretisation with the starting
   parameters (a feasible start; in contact it stays close to the data).
+
+The window's first state
+------------------------
+Each window's first state ``(x0, v0)`` is unknown (the disc has just arrived, or the record starts in
+contact). Left free, it lets the model start a transient that decays at the contact's slow rate ``k / c``:
+at the inlet's 1e9 N/m seat and 1e4 N s/m that is 10 us, under one sample, but at 1e6 N s/m it is a
+millisecond, ten samples. So the larger the damping, the more of each window's first samples the free start
+fits to noise: on noisy inlet records (3 um, 15 windows) the misfit at c_seat 1e6 and at 1e4 differed by
+-15 to +21 between noise seeds, nearly all of it from samples 1-10 of the windows
+(``benchmarks/bench_contact_start.py``), and the
+profile over the flat damping crossed its threshold on that noise: intervals above the truth in 38 % of
+the shipped regime's fits. The start therefore has a Gaussian prior in the units of a disc's arrival: its
+speed ``v0`` and its distance from rest times the contact's angular frequency, ``(x0 - x_rest) omega``,
+each with standard deviation ``velocity_sigma`` (0.1 m/s; the synthetic delivery arrives at 0.04 m/s);
+``x_rest`` and ``omega`` are the contact's at the parameter set's values, not the unknowns' (a width that
+moved with the stiffness would inform it). A disc that arrives no faster than that starts within
+``velocity_sigma / omega`` of rest: 0.16 um on the inlet's seat, far below the noise, so the start can no
+longer fit noise at any damping; 4 um on the delivery's soft seat, which leaves its impact transient free.
+Noise-free fits are unchanged (the tests' 1e-3).
 
 Uncertainty and identifiability
 -------------------------------

@@ -87,6 +87,10 @@ class ContactSettings:
     pressure_sigma : float or None, optional
         Standard uncertainty of the pressure difference [Pa]; None: estimated from the data (at least
         300 Pa).
+    velocity_sigma : float, optional
+        Standard deviation of the prior on each window's first state [m/s]: on the disc's speed and on its
+        distance from rest times the contact's angular frequency (package docstring, "The window's first
+        state"); ``inf``: none (the start free, as before this prior).
     prior_decades : float, optional
         Standard deviation of the Gaussian prior on each log-scale free parameter [decades], centred on
         the parameter set.
@@ -146,6 +150,7 @@ class ContactSettings:
     seating_sigma: float = 2e-6  # m: repeatability of the seated position under load (docstring); 0: none
     seating_estimate: bool = True  # from the windows' scatter where a contact has two or more windows
     pressure_sigma: float | None = None  # Pa, of the pressure difference; default estimated
+    velocity_sigma: float = 0.1  # m/s: the prior on the disc's speed at a window's first sample
     prior_decades: float = 3.0
     max_iter: int = 500
     warm_max_iter: int = 50
@@ -172,6 +177,10 @@ class ContactSettings:
         option listing on stdout) at the first profile point, minutes into a fit."""
         if not (isinstance(self.warm_max_iter, int) and self.warm_max_iter >= 1):
             raise ParameterError(f"ContactSettings.warm_max_iter: {self.warm_max_iter!r}; expected a whole number >= 1")
+        if not (isinstance(self.velocity_sigma, (int, float)) and self.velocity_sigma > 0):
+            raise ParameterError(
+                f"ContactSettings.velocity_sigma: {self.velocity_sigma!r}; expected a number > 0 [m/s] (inf: no prior)"
+            )
         if not (isinstance(self.warm_mu_init, (int, float)) and self.warm_mu_init > 0):
             raise ParameterError(f"ContactSettings.warm_mu_init: {self.warm_mu_init!r}; expected a number > 0")
         pairs = self.ipopt_options

@@ -270,6 +270,17 @@ def _interval_function(f_model, nsub: int, h: float, n_theta: int, psym_of) -> c
     return ca.Function("interval", [X0, X1, ca.vec(Z), d, th], [ca.vertcat(*res)])
 
 
+def _rest_function(f_model, p, x_ref: float) -> ca.Function:
+    """``rest(dP) -> (x_rest, omega)`` of a contact at the parameter vector ``p``: where the pressure difference
+    ``dP`` and the spring hold the disc at rest [m] (the root of the contact branch's acceleration at zero speed,
+    linear in the position; ``x_ref`` the contact's undeformed position, 0 at the seat and ``x_stop`` at the
+    stop) and the contact's undamped angular frequency [rad/s] (that acceleration's slope, ``-omega^2``)."""
+    d, x = ca.SX.sym("d"), ca.SX.sym("x")
+    acc = f_model(ca.vertcat(x, 0.0), ca.vertcat(d, 0.0), p)[0][1]
+    at_ref = ca.substitute(ca.vertcat(acc, ca.jacobian(acc, x)), x, x_ref)
+    return ca.Function("rest", [d], [x_ref - at_ref[0] / at_ref[1], ca.sqrt(-at_ref[1])])
+
+
 def build_problem(
     experiments: Sequence[Experiment],
     pset: ParameterSet,
@@ -348,6 +359,11 @@ def build_problem(
     models["switched"] = valve_only_model(names, switched, valve)
     nsub = settings.substeps
     interval = {(c, h): _interval_function(models[c], nsub, h, n_theta, psym_of) for c in models for h in h_values}
+    # the contacts at the parameter set's values (the prior's centre): the first states' priors
+    rest = {
+        c: _rest_function(models[c], ca.DM(p_base), r)
+        for c, r in (("seat", 0.0), ("stop", flat[f"valve.{valve}.x_stop"]))
+    }
     theta = ca.MX.sym("theta", n_theta)
     contacts = tuple(c for c in ("seat", "stop", "switched") if seating.get(c, 0.0) > 0)
     params = ca.MX.sym("p", 1 + len(contacts))  # the positions' scale, 1 / seating sigma [1/um] per contact
@@ -387,6 +403,10 @@ def build_problem(
                     misfit = misfit + (seatings[key] * params[1 + contacts.index(win.contact)] / scale) ** 2
                 predicted = predicted + seatings[key] * LINEAR_UNIT * ca.DM(load_shape(e, win, pset, valve)).T
             misfit = misfit + ca.sumsqr((predicted - measured) / (scale * e.sigma_x))
+            if win.contact in rest:  # the first state's priors (package docstring, "The window's first state")
+                x_rest, omega = (float(v) for v in rest[win.contact](e.dP[a]))
+                speeds = ca.vertcat(X[1, 0] * _V_SCALE, (X[0, 0] * _X_SCALE - x_rest) * omega)
+                misfit = misfit + ca.sumsqr(speeds / settings.velocity_sigma)
             model_pos.append(predicted.T + offset)
             inits.append((e, win, h, new_seating))
     theta_prior = np.array([theta_of(n, flat[keys[n]]) if keys[n] else 0.0 for n in free])
