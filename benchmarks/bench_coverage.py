@@ -669,7 +669,7 @@ def main(argv=None) -> None:
             if name == "contact" and args.section:
                 result = replace(result, name=args.section)
             write_coverage_studies(args.write, [result])
-            print(f"  wrote the {name} section of {args.write}")
+            print(f"  wrote the {result.name} section of {args.write}")
 
 
 if __name__ == "__main__":

@@ -403,12 +403,13 @@ def build_problem(
                     misfit = misfit + (seatings[key] * params[1 + contacts.index(win.contact)] / scale) ** 2
                 predicted = predicted + seatings[key] * LINEAR_UNIT * ca.DM(load_shape(e, win, pset, valve)).T
             misfit = misfit + ca.sumsqr((predicted - measured) / (scale * e.sigma_x))
+            x_rest = None  # the first state's start: the first measured sample, or the prior's centre
             if win.contact in rest:  # the first state's priors (package docstring, "The window's first state")
                 x_rest, omega = (float(v) for v in rest[win.contact](e.dP[a]))
                 speeds = ca.vertcat(X[1, 0] * _V_SCALE, (X[0, 0] * _X_SCALE - x_rest) * omega)
                 misfit = misfit + ca.sumsqr(speeds / settings.velocity_sigma)
             model_pos.append(predicted.T + offset)
-            inits.append((e, win, h, new_seating))
+            inits.append((e, win, h, new_seating, x_rest))
     theta_prior = np.array([theta_of(n, flat[keys[n]]) if keys[n] else 0.0 for n in free])
     prior_sigma = np.array([settings.prior_decades if FREE_PARAMETERS[n].scale == "log" else 100.0 for n in free])
     prior_terms = ((theta - ca.DM(theta_prior)) / ca.DM(prior_sigma)) ** 2
@@ -517,7 +518,8 @@ def seating_key(experiment: int, win) -> tuple:
 
 def _initialiser(inits, interval, nsub, n_theta):
     """``w0(theta, scale)``: the windows simulated forward with the same discretisation (a feasible start)
-    from their first measured sample (positions times ``scale``)."""
+    from their first measured sample (positions times ``scale``), or where the first state has a prior from its
+    centre, at rest (a start far from it led IPOPT to a local minimum: the delivery's stop at 1.6e6 N/m)."""
     solvers = {}
     for key, fn in interval.items():
         U = ca.SX.sym("U", 2 + 4 * nsub)
@@ -532,13 +534,16 @@ def _initialiser(inits, interval, nsub, n_theta):
 
     def build(theta: np.ndarray, scale: float = 1.0) -> np.ndarray:
         parts = [theta]
-        for e, win, h, seating in inits:
+        for e, win, h, seating, x_rest in inits:
             a, N = win.start, win.intervals
             rf = solvers[(win.contact, h)]
             X = np.zeros((2, N + 1))
             Z = np.zeros((4 * nsub, N))
-            v0 = (e.position[a + 1] - e.position[a]) / (e.time[a + 1] - e.time[a])
-            X[:, 0] = [scale * e.position[a] / _X_SCALE, scale * v0 / _V_SCALE]
+            if x_rest is None:
+                v0 = (e.position[a + 1] - e.position[a]) / (e.time[a + 1] - e.time[a])
+                X[:, 0] = [scale * e.position[a] / _X_SCALE, scale * v0 / _V_SCALE]
+            else:
+                X[:, 0] = [x_rest / _X_SCALE, 0.0]
             for k in range(N):
                 guess = np.tile(X[:, k], 1 + 2 * nsub)
                 sol = np.asarray(rf(guess, np.concatenate([X[:, k], e.dP[a + k : a + k + 2], theta]))).ravel()
