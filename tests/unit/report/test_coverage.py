@@ -19,6 +19,7 @@ import pytest
 from checkvalve.errors import DatasetError
 from checkvalve.report.content import build_results
 from checkvalve.report.coverage import (
+    CONTACT_SECTIONS,
     SHIPPED_COVERAGE,
     CoverageQuantity,
     CoverageStudy,
@@ -118,7 +119,9 @@ def test_the_shipped_summary_reads_and_was_written_by_the_benchmark():
     shipped = load_coverage(SHIPPED_COVERAGE)
     assert shipped is not None, f"{SHIPPED_COVERAGE} is missing: run benchmarks/bench_coverage.py --write"
     for study in shipped.studies:
-        assert study.command.startswith(f"python benchmarks/bench_coverage.py --only {study.name} ")
+        only = "contact" if study.name in CONTACT_SECTIONS else study.name  # contact_shipped: --section
+        assert study.command.startswith(f"python benchmarks/bench_coverage.py --only {only} ")
+        assert (f"--section {study.name}" in study.command) == (study.name != only)
         assert "--write src/checkvalve/report/data/coverage.json" in study.command
         assert all(q.n + q.left_out == study.experiments for q in study.quantities)  # per case, every one counted
         # from a clean checkout of a commit: the figures belong to that commit's code

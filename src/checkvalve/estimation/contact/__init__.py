@@ -69,7 +69,7 @@ contact). Left free, it lets the model start a transient that decays at the cont
 at the inlet's 1e9 N/m seat and 1e4 N s/m that is 10 us, under one sample, but at 1e6 N s/m it is a
 millisecond, ten samples. So the larger the damping, the more of each window's first samples the free start
 fits to noise: on noisy inlet records (3 um, 15 windows) the misfit at c_seat 1e6 and at 1e4 differed by
--15 to +21 between noise seeds, nearly all of it from samples 1-10 of the windows
+-15 to +21 between noise seeds (sd 10.6 over 10), samples 1-10 of the windows alone -14 to +18
 (``benchmarks/bench_contact_start.py``), and the
 profile over the flat damping crossed its threshold on that noise: intervals above the truth in 38 % of
 the shipped regime's fits. The start therefore has a Gaussian prior in the units of a disc's arrival: its

@@ -359,10 +359,11 @@ def build_problem(
     models["switched"] = valve_only_model(names, switched, valve)
     nsub = settings.substeps
     interval = {(c, h): _interval_function(models[c], nsub, h, n_theta, psym_of) for c in models for h in h_values}
-    # the contacts at the parameter set's values (the prior's centre): the first states' priors
+    # the contacts at the parameter set's values (the prior's centre): the first states' priors (none at inf)
     rest = {
         c: _rest_function(models[c], ca.DM(p_base), r)
         for c, r in (("seat", 0.0), ("stop", flat[f"valve.{valve}.x_stop"]))
+        if np.isfinite(settings.velocity_sigma)
     }
     theta = ca.MX.sym("theta", n_theta)
     contacts = tuple(c for c in ("seat", "stop", "switched") if seating.get(c, 0.0) > 0)
