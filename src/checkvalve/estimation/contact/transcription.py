@@ -360,11 +360,8 @@ def build_problem(
     nsub = settings.substeps
     interval = {(c, h): _interval_function(models[c], nsub, h, n_theta, psym_of) for c in models for h in h_values}
     # the contacts at the parameter set's values (the prior's centre): the first states' priors (none at inf)
-    rest = {
-        c: _rest_function(models[c], ca.DM(p_base), r)
-        for c, r in (("seat", 0.0), ("stop", flat[f"valve.{valve}.x_stop"]))
-        if np.isfinite(settings.velocity_sigma)
-    }
+    refs = {"seat": 0.0, "stop": flat[f"valve.{valve}.x_stop"]} if np.isfinite(settings.velocity_sigma) else {}
+    rest = {c: _rest_function(models[c], ca.DM(p_base), r) for c, r in refs.items()}
     theta = ca.MX.sym("theta", n_theta)
     contacts = tuple(c for c in ("seat", "stop", "switched") if seating.get(c, 0.0) > 0)
     params = ca.MX.sym("p", 1 + len(contacts))  # the positions' scale, 1 / seating sigma [1/um] per contact
