@@ -59,7 +59,7 @@ def test_noise_free_traces_recover_the_identifiable_parameters(clean_delivery, p
 
 def test_the_first_states_prior_leaves_noise_free_fits_and_their_uncertainty_alone(clean_delivery, pset):
     # the prior's width is the parameter set's, not the unknowns': a width that moved with the stiffness
-    # informed the preload 150-fold beyond the data (its standard error 1.6 um against 0.24 mm)
+    # would inform the weakly determined preload beyond what the data hold
     free = ("k_seat", "c_seat", "x_preload")
     with_prior = fit(clean_delivery, "delivery", PERFECT, free=free)
     without = fit(clean_delivery, "delivery", dataclasses.replace(PERFECT, velocity_sigma=np.inf), free=free)

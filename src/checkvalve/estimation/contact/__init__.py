@@ -74,7 +74,7 @@ fits to noise: on noisy inlet records (3 um, 15 windows) the misfit at c_seat 1e
 profile over the flat damping crossed its threshold on that noise: intervals above the truth in 38 % of
 the shipped regime's fits. The start therefore has a Gaussian prior in the units of a disc's arrival: its
 speed ``v0`` and its distance from rest times the contact's angular frequency, ``(x0 - x_rest) omega``,
-each with standard deviation ``velocity_sigma`` (0.1 m/s; the synthetic delivery arrives at 0.04 m/s);
+each with standard deviation ``velocity_sigma`` (0.1 m/s);
 ``x_rest`` and ``omega`` are the contact's at the parameter set's values, not the unknowns' (a width that
 moved with the stiffness would inform it). A disc that arrives no faster than that starts within
 ``velocity_sigma / omega`` of rest: 0.16 um on the inlet's seat, far below the noise, so the start can no
