@@ -67,6 +67,7 @@ from scipy import stats
 
 from checkvalve import __version__
 from checkvalve.choices import VALVES
+from checkvalve.errors import DatasetError
 from checkvalve.io.output import utc_now
 from checkvalve.parameters import condition_names
 from checkvalve.report.coverage import (
@@ -641,9 +642,14 @@ def main(argv=None) -> None:
         "report's recipes fit, which the page shows beside it)",
     )
     args = ap.parse_args(argv)
+    if args.section and (args.write is None or args.only not in (None, "contact")):
+        ap.error("--section names the contact study's section of the summary: give it with --write and that study")
     command = shlex.join(["python", "benchmarks/bench_coverage.py", *(sys.argv[1:] if argv is None else argv)])
     if args.write is not None:
-        load_coverage(args.write)  # an existing file that is not a summary stops the run before any study
+        try:  # an existing file that is not a summary stops the run before any study
+            load_coverage(args.write)
+        except DatasetError as exc:
+            ap.error(str(exc))
     for name, (study, quick, full) in SECTIONS.items():
         n = args.benches or (quick if args.quick else full)
         if args.only not in (None, name) or not n:

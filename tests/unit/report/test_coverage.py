@@ -155,6 +155,24 @@ def test_coverage_stats_gives_the_verdicts_the_benchmark_prints(bench):
     assert profile.z_sd is None and "(20 of 20)" in bench.coverage_line(profile)
 
 
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["--section", "contact_shipped"], "--section names the contact study's section"),
+        (["--only", "cd", "--section", "contact_shipped", "--write", "{path}"], "--section names the contact study's"),
+        (["--only", "cd", "--benches", "1", "--write", "{path}"], "not a coverage summary"),
+    ],
+)
+def test_bad_arguments_are_one_line_and_exit_2_before_any_study(bench, tmp_path, capsys, argv, expected):
+    path = tmp_path / "coverage.json"
+    path.write_text('{"results": 1}')
+    with pytest.raises(SystemExit) as info:
+        bench.main([a.format(path=path) for a in argv])
+    err = capsys.readouterr()
+    assert info.value.code == 2 and err.out == "" and expected in err.err.splitlines()[-1]
+    assert path.read_text() == '{"results": 1}'
+
+
 def test_only_cd_write_updates_the_cd_section_and_keeps_the_others(bench, tmp_path, capsys):
     path = tmp_path / "coverage.json"
     prediction = _study("prediction")
